@@ -1,0 +1,13 @@
+"""airlaunch_jax: differentiable simulation of a launch vehicle's extraction from a cargo hold.
+
+The public surface; everything else is private and may change.
+"""
+from .scenario import (Aero, Carrier, Chute, ChuteModel, Hold, Scenario, Sim, Vehicle,
+                       default_scenario)
+from .sim.metrics import Metrics, metrics
+from .sim.trajectory import Trajectory, simulate
+from .validation import ScenarioError, validate
+
+__all__ = ["Aero", "Carrier", "Chute", "ChuteModel", "Hold", "Scenario", "Sim", "Vehicle",
+           "default_scenario", "Metrics", "metrics", "Trajectory", "simulate", "ScenarioError",
+           "validate"]

@@ -1,0 +1,1 @@
+"""Physical models: each a pure function of the scenario and of positions/velocities."""

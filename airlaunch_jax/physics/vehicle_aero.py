@@ -1,0 +1,83 @@
+"""Vehicle air loads at any angle of attack: Jorgensen's slender-body model on strips.
+
+Jorgensen (NASA TR R-474, 1977), after Allen and Perkins (NACA TR 1048):
+  C_N = (S_b/S_ref) sin(2a) cos(a/2) + eta C_dn (A_p/S_ref) sin^2 a,
+  C_A = C_A0 cos a |cos a|.
+The potential term is the slender-body normal force per unit length, q sin(2a) cos(a/2)
+dS/dx; the viscous term is the crossflow drag of each section, eta C_dn q_c D dx. Summing
+both over strips along the body, each strip seeing its own local air velocity (carrier
+wake, body rotation), gives Jorgensen's C_N and C_m exactly in uniform flow
+(sum of (x_m - x) dS/dx = V_b - S_b (l - x_m)) and extends them to a non-uniform wake.
+Forces are then the paper's Eq. (1): F = q S C with q = rho V^2 / 2.
+
+Per strip, with w the strip's velocity relative to the air in body axes, w_a its axial
+and w_c its crossflow part (|w_c| = |w| sin a, w_a = |w| cos a):
+  potential: dF = -rho w_a cos(a/2) dS w_c,
+  viscous:   dF = -(rho/2) eta C_dn(M_c) D dx |w_c| w_c,
+  axial (at the CG): F_x = -(rho/2) C_A0 S_ref w_a |w_a|.
+"""
+import jax.numpy as jnp
+
+from ..atmosphere import air_data
+from ..smooth import safe_norm
+from . import frames, vehicle_body, wake
+
+# Jorgensen (NASA TR R-474), crossflow drag proportionality factor eta vs fineness ratio.
+ETA_FINENESS = jnp.array([5.0, 7.0, 10.0, 15.0, 20.0])
+ETA_VALUE = jnp.array([0.62, 0.65, 0.68, 0.72, 0.75])
+# Jorgensen (NASA TR R-474), crossflow drag coefficient vs crossflow Mach number;
+# 1.2 is the subcritical value, held to M_c = 0.2 [est: plateau below the first tabled point].
+CDN_MACH = jnp.array([0.0, 0.2, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0])
+CDN_VALUE = jnp.array([1.2, 1.2, 1.29, 1.34, 1.41, 1.51, 1.66, 1.85, 2.00])
+
+
+def crossflow_factor(vehicle, aero):
+    table = jnp.interp(vehicle.length_m / vehicle.diameter_m, ETA_FINENESS, ETA_VALUE)
+    return jnp.where(aero.crossflow_factor < 0.0, table, aero.crossflow_factor)
+
+
+def crossflow_drag_coefficient(crossflow_mach):
+    return jnp.interp(crossflow_mach, CDN_MACH, CDN_VALUE)
+
+
+def strip_geometry(vehicle):
+    """Strip centres (body x), planform widths and cross-section area changes dS."""
+    x, dx, _ = vehicle_body.stations(vehicle)
+    r_aft = vehicle_body.local_radius(vehicle, x - 0.5 * dx)
+    r_fwd = vehicle_body.local_radius(vehicle, x + 0.5 * dx)
+    width = r_aft + r_fwd                     # mean diameter of the strip
+    d_area = jnp.pi * (r_aft**2 - r_fwd**2)   # area gained going aft from the nose
+    return x, dx, width, d_area
+
+
+def strip_loads_body(w_body, rho, speed_of_sound, width, dx, d_area, eta, c_a0, s_ref):
+    """Body-axis forces on each strip from its relative air velocity w_body, shape (n, 3)."""
+    w_a = w_body[:, 0]
+    w_c = w_body.at[:, 0].set(0.0)
+    w_c_mag = safe_norm(w_c, eps=1e-6)
+    w_mag = safe_norm(w_body, eps=1e-6)
+    cos_half = jnp.sqrt(jnp.clip(0.5 * (1.0 + w_a / w_mag), 1e-9, 1.0))
+    c_dn = crossflow_drag_coefficient(w_c_mag / speed_of_sound)
+    potential = -(rho * w_a * cos_half * d_area)[:, None] * w_c
+    viscous = -(0.5 * rho * eta * c_dn * width * dx * w_c_mag)[:, None] * w_c
+    axial_total = -0.5 * rho * c_a0 * s_ref * jnp.mean(w_a * jnp.abs(w_a))
+    axial = jnp.zeros_like(w_body).at[:, 0].set(axial_total / w_body.shape[0])
+    return potential + viscous + axial
+
+
+def air_loads(pos, rot, vel, omega_c, scenario):
+    """Force and moment about the CG (carrier axes) of the air on the vehicle."""
+    vehicle, aero = scenario.vehicle, scenario.aero
+    x, dx, width, d_area = strip_geometry(vehicle)
+    arms = jnp.outer(x, rot[:, 0])
+    pts = pos + arms
+    v_pts = vel + jnp.cross(omega_c, arms)
+    u_air = wake.air_velocity(pts, scenario.carrier, scenario.hold, aero)
+    w_body = (v_pts - u_air) @ rot
+    air = air_data(frames.altitude(pos, scenario.carrier))
+    s_ref = jnp.pi * vehicle_body.radius(vehicle) ** 2
+    f_body = strip_loads_body(w_body, air.density_kgpm3, air.speed_of_sound_mps, width, dx, d_area,
+                              crossflow_factor(vehicle, aero), aero.axial_coefficient, s_ref)
+    f_c = f_body @ rot.T
+    # axial parts lie along the axis through the CG and add no moment
+    return jnp.sum(f_c, axis=0), jnp.sum(jnp.cross(arms, f_c), axis=0)

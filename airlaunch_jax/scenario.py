@@ -1,0 +1,159 @@
+"""The scenario: frozen-dataclass PyTrees for everything static about one extraction.
+
+A `Scenario` is the model (geometry, masses, coefficients, options); the state that
+changes every step lives in `airlaunch_jax.sim.state`. Every float field is a PyTree leaf,
+so `jax.jit`, `jax.vmap` and `jax.grad` reach it; options that change array shapes or the
+code path (integer counts, the parachute model, the time grid) are static metadata.
+
+Each field's metadata holds its physical range (checked by `airlaunch_jax.validation`
+before tracing) and its source: a paper equation, a report, or "[est]" for an engineering
+estimate (REFERENCE.md lists the data these come from).
+"""
+import dataclasses
+import enum
+from dataclasses import dataclass, field
+
+import jax
+
+
+def _param(default, lo, hi, source, *, lo_open=False, static=False):
+    """A scenario field with its allowed range [lo, hi] (or (lo, hi]) and its source."""
+    return field(default=default, metadata=dict(range=(lo, hi), lo_open=lo_open,
+                                                source=source, static=static))
+
+
+def _pytree(cls):
+    """Frozen dataclass registered as a PyTree; fields marked static become metadata."""
+    cls = dataclass(frozen=True)(cls)
+    fields = dataclasses.fields(cls)
+    meta = [f.name for f in fields if f.metadata.get("static", False)]
+    data = [f.name for f in fields if not f.metadata.get("static", False)]
+    return jax.tree_util.register_dataclass(cls, data_fields=data, meta_fields=meta)
+
+
+class ChuteModel(enum.Enum):
+    """How the guide parachute acts on the vehicle."""
+    KIRCHHOFF = "kirchhoff"   # 6-DOF canopy body, paper Eq. (2)-(3), elastic riser
+    SIMPLE = "simple"         # tension q*CA along the nozzle's air velocity, paper ref. [9]
+
+
+@_pytree
+class Carrier:
+    """The carrying aircraft: level flight at constant pitch (paper section 3)."""
+    altitude_m: float = _param(10_000.0, 0.0, 20_000.0, "paper section 3")
+    speed_mps: float = _param(210.0, 50.0, 300.0, "paper section 3", lo_open=False)
+    pitch_deg: float = _param(5.0, 0.0, 20.0, "paper sections 3.1-3.3 (3-8 deg studied)")
+    mass_kg: float = _param(200_000.0, 50_000.0, 600_000.0,
+                            "[est] C-17 at 180-265 t (REFERENCE.md, carrier wake)")
+    wingspan_m: float = _param(51.75, 10.0, 100.0, "C-17 span (REFERENCE.md)")
+    wing_ahead_of_sill_m: float = _param(25.0, 0.0, 60.0,
+                                         "[est] wing quarter chord to ramp sill, C-17 class")
+    vortex_height_m: float = _param(5.0, -10.0, 20.0,
+                                    "[est] trailing vortices above the floor plane (high wing)")
+    vortex_core_radius_m: float = _param(2.6, 0.1, 10.0,
+                                         "[est] 0.05 x span (REFERENCE.md, carrier wake)")
+
+
+@_pytree
+class Hold:
+    """Cargo hold geometry and contact laws; carrier frame has its origin on the sill.
+
+    x runs forward along the floor, z up normal to the floor, y to the left. The floor
+    and the ramp (in line with it for airdrop) cover 0 <= x <= floor + ramp length.
+    """
+    floor_length_m: float = _param(20.7, 1.0, 60.0, "C-17 cargo floor (REFERENCE.md)")
+    ramp_length_m: float = _param(6.1, 0.0, 15.0, "C-17 ramp, in line for airdrop (REFERENCE.md)")
+    width_m: float = _param(5.49, 1.0, 10.0, "C-17 floor width (REFERENCE.md)")
+    ceiling_height_m: float = _param(4.11, 1.0, 10.0, "C-17 height aft of the wing box (REFERENCE.md)")
+    ceiling_aft_x_m: float = _param(6.1, 0.0, 30.0,
+                                    "[est] ceiling ends at the ramp hinge (door open above the ramp)")
+    friction_coefficient: float = _param(0.02, 0.0, 1.0, "[est] roller conveyor 0.01-0.03 (REFERENCE.md)")
+    contact_stiffness_npm: float = _param(6.0e6, 1.0e4, 1.0e9,
+                                          "[est] per contact point: ~5 mm static deflection")
+    contact_damping_nspm: float = _param(6.0e4, 0.0, 1.0e8, "[est] per point, ~0.3 of critical")
+    contact_smoothing_m: float = _param(1.0e-3, 1.0e-5, 0.05, "[est] softplus width of penetration",
+                                        lo_open=True)
+    friction_slip_mps: float = _param(0.01, 1.0e-4, 1.0, "[est] Coulomb regularisation speed", lo_open=True)
+    release_delay_s: float = _param(0.0, 0.0, 10.0, "issue: restraint lets go after a delay, default 0")
+    restraint_stiffness_npm: float = _param(1.3e7, 0.0, 1.0e9, "[est] 20 rad/s on 32.7 t")
+    restraint_damping_nspm: float = _param(1.3e6, 0.0, 1.0e9, "[est] critical on 32.7 t")
+
+
+@_pytree
+class Vehicle:
+    """The launch vehicle with its cradle, one rigid body (cradle mass lumped in).
+
+    Body frame: origin at the centre of gravity, x toward the nose, z away from the cradle.
+    """
+    length_m: float = _param(20.1, 2.0, 60.0, "QuickReach 65.8 ft dummy booster (REFERENCE.md)")
+    mass_kg: float = _param(32_700.0, 100.0, 200_000.0, "QuickReach drop 3, 72 klb (REFERENCE.md)",
+                            lo_open=True)
+    diameter_m: float = _param(2.2, 0.2, 6.0, "[est] (REFERENCE.md)", lo_open=True)
+    cg_from_nozzle_fraction: float = _param(0.45, 0.2, 0.8, "[est] 40-45 % of length (REFERENCE.md)")
+    nose_length_m: float = _param(4.0, 0.1, 15.0, "[est] conical fairing, ~1.8 diameters")
+    cradle_height_m: float = _param(0.4, 0.05, 2.0, "[est] cradle standoff under the body")
+    cradle_aft_m: float = _param(0.5, 0.0, 30.0, "[est] cradle aft end, from the nozzle end")
+    cradle_fwd_m: float = _param(17.0, 0.5, 60.0, "[est] cradle forward end, from the nozzle end")
+    cradle_half_width_m: float = _param(0.8, 0.05, 3.0, "[est] rail half spacing")
+    nozzle_to_sill_m: float = _param(6.1, 0.0, 60.0, "[est] nozzle at the ramp hinge at t = 0")
+    lateral_offset_m: float = _param(0.0, -2.0, 2.0, "initial lateral offset (0 = symmetric case)")
+    yaw_deg: float = _param(0.0, -10.0, 10.0, "initial yaw relative to the hold axis")
+    # static: resolution of the contact and load stations along the body
+    cradle_stations: int = _param(6, 2, 64, "contact points per rail", static=True)
+    body_stations: int = _param(16, 4, 128, "stations for air loads, ceiling and walls", static=True)
+
+
+@_pytree
+class Aero:
+    """Vehicle air loads: Jorgensen slender-body model on strips in the local wake flow."""
+    axial_coefficient: float = _param(0.4, 0.0, 2.0, "[est] C_A0 of a blunt-based cylinder at M 0.7")
+    crossflow_factor: float = _param(-1.0, -1.0, 1.0,
+                                     "Jorgensen eta; -1 = from the table vs L/D (NASA TR R-474)")
+    hold_shield_factor: float = _param(0.1, 0.0, 1.0, "[est] flow speed ratio inside the hold")
+    shield_recovery_m: float = _param(4.0, 0.1, 50.0, "[est] deficit length behind the sill")
+    shield_edge_m: float = _param(0.5, 0.01, 10.0, "[est] shear-layer thickness at the hold edges")
+    wake_downwash: float = _param(1.0, 0.0, 2.0, "scale on the vortex-pair downwash (1 = Ahmad et al.)")
+
+
+@_pytree
+class Chute:
+    """Guide parachute on the nozzle: canopy, suspension lines and riser."""
+    drag_area_m2: float = _param(3.0, 0.0, 50.0, "paper section 3.3 (CA 2, 3, 4 m^2)", lo_open=True)
+    drag_coefficient: float = _param(0.6, 0.3, 1.0, "Knacke: ring slot 0.56-0.65", lo_open=True)
+    fill_constant: float = _param(14.0, 1.0, 30.0, "Knacke: n = 14 ring slot (t_f = n D0 / V)")
+    fill_exponent: float = _param(1.0, 0.5, 8.0, "Knacke: j = 1 ring slot")
+    mass_kg: float = _param(10.0, 0.1, 500.0, "[est] 2.5 m canopy, lines and riser", lo_open=True)
+    added_mass_coefficient: float = _param(0.5, 0.0, 2.0, "[est] on rho x hemisphere volume (REFERENCE.md)")
+    riser_length_m: float = _param(30.0, 1.0, 200.0, "[est] canopy clear of the near wake", lo_open=True)
+    line_length_ratio: float = _param(1.0, 0.3, 3.0, "[est] suspension lines / D0")
+    riser_rated_load_n: float = _param(100_000.0, 1_000.0, 1.0e7, "[est] ~3x the steady pull")
+    riser_rated_strain: float = _param(0.2, 0.01, 0.5, "nylon 20-25 % at rated load (REFERENCE.md)")
+    riser_damping_ratio: float = _param(0.3, 0.0, 2.0, "[est] of the canopy-on-riser mode")
+    rotational_damping: float = _param(0.5, 0.0, 10.0, "[est] canopy pitch/yaw damping coefficient")
+    model: ChuteModel = _param(ChuteModel.KIRCHHOFF, None, None, "issue: Kirchhoff or ref. [9]",
+                               static=True)
+
+
+@_pytree
+class Sim:
+    """Time grid: static, since it fixes the number of steps and the output shape."""
+    dt_s: float = _param(0.0025, 1.0e-5, 0.05, "converged: tests/test_convergence.py", lo_open=True,
+                         static=True)
+    duration_s: float = _param(12.0, 0.01, 120.0, "12 s of flight (issue)", lo_open=True, static=True)
+    output_interval_s: float = _param(0.02, 1.0e-5, 10.0, "saved samples", lo_open=True, static=True)
+
+
+@_pytree
+class Scenario:
+    """One extraction: carrier, hold, vehicle, air loads, parachute and time grid."""
+    carrier: Carrier = field(default_factory=Carrier)
+    hold: Hold = field(default_factory=Hold)
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    aero: Aero | None = field(default_factory=Aero)
+    chute: Chute | None = field(default_factory=Chute)
+    sim: Sim = field(default_factory=Sim)
+
+
+def default_scenario() -> Scenario:
+    """The paper's baseline: 10 km, 210 m/s, carrier pitch 5 deg, parachute CA 3 m^2."""
+    return Scenario()

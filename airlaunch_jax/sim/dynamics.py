@@ -1,0 +1,90 @@
+"""Equations of motion: one straight line from state to state derivative.
+
+vehicle kinematics -> hold contact -> air loads -> parachute and riser -> Newton-Euler and
+Kirchhoff. Options (no air loads, no parachute, parachute model) are static choices.
+"""
+import jax.numpy as jnp
+
+from ..atmosphere import air_data
+from ..physics import contact, frames, parachute, riser, rigid_body, vehicle_aero, vehicle_body
+from ..rotation import quat_derivative, quat_to_matrix
+from ..scenario import ChuteModel
+from .state import BodyState, State
+
+
+def vehicle_frame(vs):
+    rot = quat_to_matrix(vs.quaternion)
+    return rot, rot @ vs.angular_velocity_radps
+
+
+def nozzle_point(vs, rot, omega_c, vehicle):
+    arm = rot[:, 0] * vehicle_body.nozzle_x(vehicle)
+    return vs.position_m + arm, vs.velocity_mps + jnp.cross(omega_c, arm)
+
+
+def confluence_point(cs, chute):
+    """Canopy's riser attachment: carrier position and velocity relative to the carrier."""
+    rot = quat_to_matrix(cs.quaternion)
+    arm = rot[:, 0] * parachute.line_length(chute)
+    return rot, arm, cs.position_m + arm
+
+
+def hold_loads(vs, rot, omega_c, t, initial_pos, scenario):
+    v, hold = scenario.vehicle, scenario.hold
+    args = (vs.position_m, rot, vs.velocity_mps, omega_c, v, hold)
+    f = jnp.zeros(3)
+    m = jnp.zeros(3)
+    for law in (contact.floor_contact, contact.sill_contact, contact.ceiling_contact,
+                contact.wall_contact):
+        fi, mi = law(*args)
+        f, m = f + fi, m + mi
+    f = f + contact.restraint(vs.position_m, vs.velocity_mps, t, initial_pos, hold)
+    return f, m
+
+
+def chute_loads(state, rot, omega_c, t, scenario):
+    """Riser/parachute force on the nozzle, its moment about the CG, canopy rates, tension."""
+    vs, cs, c, carrier = state.vehicle, state.chute, scenario.chute, scenario.carrier
+    p_n, v_n = nozzle_point(vs, rot, omega_c, scenario.vehicle)
+    arm_n = p_n - vs.position_m
+    u_inf = frames.free_stream(carrier)
+    speed = carrier.speed_mps
+    if c.model == ChuteModel.SIMPLE:
+        rho = air_data(frames.altitude(p_n, carrier)).density_kgpm3
+        f_n = parachute.simple_tension(c, v_n - u_inf, rho, t, speed)
+        rates = BodyState(jnp.zeros(3), jnp.zeros(4), jnp.zeros(3), jnp.zeros(3))
+        return f_n, jnp.cross(arm_n, f_n), rates, jnp.sqrt(f_n @ f_n)
+    rot_c, arm_c, p_conf = confluence_point(cs, c)
+    omega_cc = rot_c @ cs.angular_velocity_radps
+    v_chute = rot_c @ cs.velocity_mps + u_inf          # canopy velocity relative to the carrier
+    v_conf = v_chute + jnp.cross(omega_cc, arm_c)
+    f_n, tension = riser.riser_force(p_n, v_n, p_conf, v_conf, c)
+    rho = air_data(frames.altitude(cs.position_m, carrier)).density_kgpm3
+    f_aero, m_aero = parachute.aero_loads(c, cs.velocity_mps, cs.angular_velocity_radps, rho, t, speed)
+    f_riser_b = rot_c.T @ (-f_n)
+    f_b = f_aero + f_riser_b + rot_c.T @ (c.mass_kg * frames.gravity(carrier))
+    m_b = m_aero + jnp.cross(jnp.array([1.0, 0.0, 0.0]) * parachute.line_length(c), f_riser_b)
+    v_dot, w_dot = parachute.kirchhoff_rates(c, cs.velocity_mps, cs.angular_velocity_radps, f_b, m_b, rho)
+    rates = BodyState(v_chute, quat_derivative(cs.quaternion, cs.angular_velocity_radps), v_dot, w_dot)
+    return f_n, jnp.cross(arm_n, f_n), rates, tension
+
+
+def derivatives(state: State, t, initial_pos, scenario):
+    """State derivative and the riser tension (N) at time t."""
+    vs, v = state.vehicle, scenario.vehicle
+    rot, omega_c = vehicle_frame(vs)
+    force = v.mass_kg * frames.gravity(scenario.carrier)
+    f, m = hold_loads(vs, rot, omega_c, t, initial_pos, scenario)
+    force, moment = force + f, m
+    if scenario.aero is not None:
+        f, m = vehicle_aero.air_loads(vs.position_m, rot, vs.velocity_mps, omega_c, scenario)
+        force, moment = force + f, moment + m
+    chute_rates, tension = None, jnp.zeros(())
+    if scenario.chute is not None:
+        f, m, chute_rates, tension = chute_loads(state, rot, omega_c, t, scenario)
+        force, moment = force + f, moment + m
+    accel, omega_dot = rigid_body.newton_euler(v.mass_kg, vehicle_body.inertia_diag(v), force, moment,
+                                               rot, vs.angular_velocity_radps)
+    vehicle_rates = BodyState(vs.velocity_mps, quat_derivative(vs.quaternion, vs.angular_velocity_radps),
+                              accel, omega_dot)
+    return State(vehicle_rates, chute_rates), tension

@@ -1,0 +1,51 @@
+"""Scalar results of one extraction, from the reductions that saw every step."""
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Metrics:
+    exit_time_s: jax.Array            # cradle's forward end passes the sill (NaN: never)
+    max_pitch_deg: jax.Array
+    max_pitch_rate_dps: jax.Array
+    ignition_time_s: jax.Array        # first pitch peak after exit, else end of span
+    ignition_pitch_deg: jax.Array
+    ignition_pitch_rate_dps: jax.Array
+    ignition_altitude_m: jax.Array
+    ignition_separation_m: jax.Array
+    min_ceiling_clearance_m: jax.Array  # negative = strike
+    ignition_found: jax.Array         # bool: False = no pitch peak before the end of the span
+    finite: jax.Array                 # bool: False = the run went non-finite, values are NaN
+
+    def as_dict(self):
+        return {k: v for k, v in self.__dict__.items()}
+
+
+NAMES = ("exit_time_s", "max_pitch_deg", "max_pitch_rate_dps", "ignition_time_s",
+         "ignition_pitch_deg", "ignition_pitch_rate_dps", "ignition_altitude_m",
+         "ignition_separation_m", "min_ceiling_clearance_m")
+
+
+def metrics(trajectory) -> Metrics:
+    """Metrics of a trajectory (works under jit, vmap and grad)."""
+    r = trajectory.running
+    found = r.ignited
+    at = lambda peak_value, end_value: jnp.where(found, peak_value, end_value)
+    ok = r.finite
+    clean = lambda x: jnp.where(ok, x, jnp.nan)
+    return Metrics(
+        exit_time_s=clean(r.exit_time_s),
+        max_pitch_deg=clean(jnp.rad2deg(r.max_pitch_rad)),
+        max_pitch_rate_dps=clean(jnp.rad2deg(r.max_pitch_rate_radps)),
+        ignition_time_s=clean(at(r.ignition_time_s, r.t_s)),
+        ignition_pitch_deg=clean(jnp.rad2deg(at(r.ignition_pitch_rad, r.pitch_rad))),
+        ignition_pitch_rate_dps=clean(jnp.rad2deg(at(r.ignition_pitch_rate_radps, r.pitch_rate_radps))),
+        ignition_altitude_m=clean(at(r.ignition_altitude_m, r.altitude_m)),
+        ignition_separation_m=clean(at(r.ignition_separation_m, r.separation_m)),
+        min_ceiling_clearance_m=clean(r.min_ceiling_clearance_m),
+        ignition_found=found & ok,
+        finite=ok,
+    )

@@ -1,0 +1,43 @@
+"""Quantities people look at, computed from one state: pitch, clearances, distances."""
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+
+from ..physics import contact, frames, vehicle_body
+from ..rotation import quat_to_matrix
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Observables:
+    pitch_raw_rad: jax.Array        # nose above the horizon in the vertical plane, wrapped to (-pi, pi]
+    pitch_rate_radps: jax.Array
+    pallet_distance_m: jax.Array    # CG travel aft along the floor since t = 0
+    separation_m: jax.Array         # CG to the sill line
+    ceiling_clearance_m: jax.Array  # smallest skin-to-ceiling gap (negative = strike)
+    altitude_m: jax.Array           # CG altitude
+    cradle_front_x_m: jax.Array     # carrier x of the cradle's forward end (exit when < 0)
+
+
+def observe(state, initial_pos, scenario) -> Observables:
+    vs, v, carrier = state.vehicle, scenario.vehicle, scenario.carrier
+    rot = quat_to_matrix(vs.quaternion)
+    to_world = frames.carrier_to_world(carrier)
+    nose_w = to_world @ rot[:, 0]
+    nose_dot_w = to_world @ jnp.cross(rot @ vs.angular_velocity_radps, rot[:, 0])
+    fwd, up = nose_w[0], nose_w[2]
+    pitch = jnp.arctan2(up, fwd)
+    pitch_rate = (fwd * nose_dot_w[2] - up * nose_dot_w[0]) / (fwd * fwd + up * up + 1e-12)
+    x_aft, x_fwd, _, z_rail = vehicle_body.rail_ends(v)
+    front = vs.position_m + rot @ jnp.stack([x_fwd, 0.0 * x_fwd, z_rail])
+    pos = vs.position_m
+    return Observables(
+        pitch_raw_rad=pitch,
+        pitch_rate_radps=pitch_rate,
+        pallet_distance_m=initial_pos[0] - pos[0],
+        separation_m=jnp.sqrt(pos[0] ** 2 + pos[2] ** 2),
+        ceiling_clearance_m=contact.ceiling_clearance(pos, rot, v, scenario.hold),
+        altitude_m=frames.altitude(pos, carrier),
+        cradle_front_x_m=front[0],
+    )

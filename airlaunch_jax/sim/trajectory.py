@@ -1,0 +1,69 @@
+"""`simulate`: one extraction from t = 0 to the end of the span, as a `Trajectory`."""
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+
+from ..validation import validate
+from .integrate import Running, integrate
+from .state import initial_state
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Trajectory:
+    """Saved samples, shape (n,) unless noted, from t = 0 every output interval.
+
+    A run that went non-finite has `finite` False and NaN in every sample; `metrics` then
+    reports NaN.
+    """
+    t_s: jax.Array
+    pitch_deg: jax.Array              # vehicle axis above the horizon (unwrapped, vertical plane)
+    pitch_rate_dps: jax.Array
+    pallet_distance_m: jax.Array      # cradle travel aft along the floor
+    separation_m: jax.Array           # vehicle CG to the sill
+    ceiling_clearance_m: jax.Array    # smallest vehicle-ceiling gap; negative = strike
+    altitude_m: jax.Array             # vehicle CG altitude
+    riser_tension_n: jax.Array
+    vehicle_position_m: jax.Array     # (n, 3) CG, carrier axes (origin on the sill)
+    vehicle_quaternion: jax.Array     # (n, 4) body to carrier
+    chute_position_m: jax.Array       # (n, 3) canopy, carrier axes (NaN without a parachute)
+    running: Running                  # reductions that saw every step (SI, radians)
+    finite: jax.Array                 # () bool
+
+
+def _grid(sim):
+    k = max(1, int(round(sim.output_interval_s / sim.dt_s)))
+    n = max(1, int(round(sim.duration_s / (k * sim.dt_s))))
+    return n, k
+
+
+def _simulate(scenario):
+    n, k = _grid(scenario.sim)
+    dt = scenario.sim.dt_s
+    state0 = initial_state(scenario)
+    run, samples, first = integrate(state0, scenario, n, k, dt)
+    cat = lambda a, b: jnp.concatenate([jnp.asarray(a)[None], b], axis=0)
+    states, obs, pitch, tension = jax.tree_util.tree_map(cat, first, samples)
+    t = jnp.arange(n + 1) * (k * dt)
+    chute_pos = (states.chute.position_m if states.chute is not None
+                 else jnp.full((n + 1, 3), jnp.nan))
+    bad = ~run.finite
+    mask = lambda x: jnp.where(bad, jnp.nan, x)
+    return Trajectory(
+        t_s=t, pitch_deg=mask(jnp.rad2deg(pitch)), pitch_rate_dps=mask(jnp.rad2deg(obs.pitch_rate_radps)),
+        pallet_distance_m=mask(obs.pallet_distance_m), separation_m=mask(obs.separation_m),
+        ceiling_clearance_m=mask(obs.ceiling_clearance_m), altitude_m=mask(obs.altitude_m),
+        riser_tension_n=mask(tension), vehicle_position_m=mask(states.vehicle.position_m),
+        vehicle_quaternion=mask(states.vehicle.quaternion), chute_position_m=mask(chute_pos),
+        running=run, finite=run.finite)
+
+
+_simulate_jit = jax.jit(_simulate)
+
+
+def simulate(scenario) -> "Trajectory":
+    """Simulate one extraction. Concrete fields are validated first (errors name the field,
+    its value and the allowed range); traced fields (under jit, vmap, grad) pass through."""
+    validate(scenario)
+    return _simulate_jit(scenario)

@@ -1,0 +1,42 @@
+"""Gradient-safe smooth helpers shared by every model (contact, friction, phases, metrics).
+
+Each replaces a kink or a branch by a function that is smooth in its argument and in its
+width parameter, so that gradients pass through contact, friction and phase changes.
+"""
+import jax.numpy as jnp
+
+
+def safe_norm(x, eps=1e-12, axis=-1):
+    """Euclidean norm with a finite gradient at the origin."""
+    return jnp.sqrt(jnp.sum(x * x, axis=axis) + eps)
+
+
+def soft_relu(x, width):
+    """Smooth max(x, 0): softplus scaled so that the error is at most width*log(2)."""
+    return width * jnp.logaddexp(0.0, x / width)
+
+
+def sigmoid(x, width):
+    """Smooth Heaviside step of given width (0 for x << -width, 1 for x >> width)."""
+    return 0.5 * (1.0 + jnp.tanh(0.5 * x / width))
+
+
+def smoothstep(s):
+    """C1 cubic step: 0 for s <= 0, 1 for s >= 1 (Hermite 3s^2 - 2s^3)."""
+    s = jnp.clip(s, 0.0, 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+def window(x, lo, hi, width):
+    """Smooth indicator of the interval [lo, hi]."""
+    return sigmoid(x - lo, width) * sigmoid(hi - x, width)
+
+
+def smooth_coulomb(v_tangent, normal_force, mu, v_slip):
+    """Regularised Coulomb friction: -mu N v / sqrt(|v|^2 + v_slip^2).
+
+    Continuous through zero slip (Coulomb's law is recovered for |v| >> v_slip);
+    the regularisation width v_slip is a model parameter, not a numerical fudge.
+    """
+    speed = jnp.sqrt(jnp.sum(v_tangent * v_tangent, axis=-1, keepdims=True) + v_slip**2)
+    return -mu * normal_force[..., None] * v_tangent / speed

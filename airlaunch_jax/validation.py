@@ -1,0 +1,100 @@
+"""Checks of a scenario before tracing: every refusal names the field, its value and the range.
+
+Ranges live in each field's metadata (`airlaunch_jax.scenario`). Traced values (inside jit,
+vmap or grad) cannot be inspected and pass through; they were checked where they were made
+concrete, or are the caller's responsibility.
+"""
+import dataclasses
+import math
+
+import jax
+import numpy as np
+
+from .physics import vehicle_body
+from .physics.riser import stiffness as riser_stiffness
+
+
+class ScenarioError(ValueError):
+    """A scenario value outside its physical range."""
+
+
+def _concrete(x):
+    return not isinstance(x, jax.core.Tracer)
+
+
+def _check_range(path, value, meta):
+    lo, hi = meta["range"]
+    if lo is None:
+        return
+    if isinstance(value, (bool, np.bool_)):
+        raise ScenarioError(f"{path} = {value!r}: expected a number in [{lo}, {hi}]")
+    arr = np.asarray(value, dtype=float)
+    opener = "(" if meta.get("lo_open") else "["
+    allowed = f"{opener}{lo:g}, {hi:g}]"
+    bad = ~np.isfinite(arr) | (arr > hi) | ((arr <= lo) if meta.get("lo_open") else (arr < lo))
+    if np.any(bad):
+        shown = arr if arr.ndim == 0 else arr[bad].ravel()[0]
+        raise ScenarioError(f"{path} = {float(shown)!r} is outside the allowed range {allowed}")
+
+
+def _walk(obj, prefix):
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        path = f"{prefix}.{f.name}"
+        if dataclasses.is_dataclass(value):
+            yield from _walk(value, path)
+        elif value is not None and "range" in f.metadata:
+            yield path, value, f.metadata
+
+
+def stable_dt(scenario):
+    """Largest time step (s) that keeps omega * dt <= 0.5 for the stiffest mode we know of:
+    the vehicle bouncing on its contact points and the canopy bouncing on the riser."""
+    v, hold = scenario.vehicle, scenario.hold
+    omegas = [math.sqrt(2 * v.cradle_stations * float(hold.contact_stiffness_npm) / float(v.mass_kg))]
+    if scenario.chute is not None:
+        omegas.append(math.sqrt(float(riser_stiffness(scenario.chute)) / float(scenario.chute.mass_kg)))
+    return 0.5 / max(omegas)
+
+
+def validate(scenario):
+    """Raise ScenarioError for the first concrete field outside its range."""
+    from .scenario import ChuteModel, Scenario
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
+    concrete = True
+    for path, value, meta in _walk(scenario, "scenario"):
+        if isinstance(value, ChuteModel):
+            continue
+        if not _concrete(value) or any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(value)):
+            concrete = False
+            continue
+        _check_range(path, value, meta)
+    v = scenario.vehicle
+    if _all_concrete(v.cradle_aft_m, v.cradle_fwd_m, v.length_m):
+        if not float(v.cradle_aft_m) < float(v.cradle_fwd_m) <= float(v.length_m):
+            raise ScenarioError(
+                f"scenario.vehicle.cradle_fwd_m = {float(v.cradle_fwd_m)!r} must lie in "
+                f"(cradle_aft_m = {float(v.cradle_aft_m)!r}, length_m = {float(v.length_m)!r}]")
+    if _all_concrete(v.nose_length_m, v.length_m) and float(v.nose_length_m) > 0.5 * float(v.length_m):
+        raise ScenarioError(f"scenario.vehicle.nose_length_m = {float(v.nose_length_m)!r} is outside "
+                            f"the allowed range (0, {0.5 * float(v.length_m):g}] (half the length)")
+    leaves = [scenario.hold.contact_stiffness_npm, v.mass_kg]
+    if scenario.chute is not None:
+        c = scenario.chute
+        leaves += [c.riser_rated_load_n, c.riser_rated_strain, c.riser_length_m, c.mass_kg]
+    if _all_concrete(*leaves):
+        dt_max = stable_dt(scenario)
+        if scenario.sim.dt_s > dt_max:
+            raise ScenarioError(
+                f"scenario.sim.dt_s = {scenario.sim.dt_s!r} is outside the allowed range (0, {dt_max:.3g}] "
+                f"set by the contact and riser stiffness (omega * dt <= 0.5)")
+    if scenario.sim.output_interval_s < scenario.sim.dt_s:
+        raise ScenarioError(f"scenario.sim.output_interval_s = {scenario.sim.output_interval_s!r} is "
+                            f"outside the allowed range [dt_s = {scenario.sim.dt_s!r}, 10]")
+    return concrete
+
+
+def _all_concrete(*xs):
+    return all(_concrete(x) and not any(isinstance(l, jax.core.Tracer) for l in jax.tree_util.tree_leaves(x))
+               for x in xs)
