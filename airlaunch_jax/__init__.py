@@ -4,10 +4,11 @@ The public surface; everything else is private and may change.
 """
 from .scenario import (Aero, Carrier, Chute, ChuteModel, Hold, Scenario, Sim, Vehicle,
                        default_scenario)
+from .scenario_toml import load_scenario, save_scenario
 from .sim.metrics import Metrics, metrics
 from .sim.trajectory import Trajectory, simulate
 from .validation import ScenarioError, validate
 
 __all__ = ["Aero", "Carrier", "Chute", "ChuteModel", "Hold", "Scenario", "Sim", "Vehicle",
            "default_scenario", "Metrics", "metrics", "Trajectory", "simulate", "ScenarioError",
-           "validate"]
+           "validate", "load_scenario", "save_scenario"]

@@ -44,3 +44,19 @@ def quat_from_yaw_pitch(yaw_rad, pitch_rad):
     qz = quat_from_axis_angle(jnp.array([0.0, 0.0, 1.0]), yaw_rad)
     qy = quat_from_axis_angle(jnp.array([0.0, -1.0, 0.0]), pitch_rad)
     return quat_multiply(qz, qy)
+
+
+def rotate(rot, v):
+    """rot @ v for v of shape (..., 3), written elementwise so that XLA fuses it with its
+    neighbours instead of launching a small matrix product (a large cost on the CPU)."""
+    return v[..., 0:1] * rot[:, 0] + v[..., 1:2] * rot[:, 1] + v[..., 2:3] * rot[:, 2]
+
+
+def unrotate(rot, v):
+    """rot.T @ v for v of shape (..., 3), elementwise (see `rotate`)."""
+    return jnp.stack([jnp.sum(v * rot[:, i], axis=-1) for i in range(3)], axis=-1)
+
+
+def dot(a, b):
+    """Row-wise dot product over the last axis, elementwise."""
+    return jnp.sum(a * b, axis=-1)

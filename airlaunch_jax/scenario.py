@@ -74,7 +74,7 @@ class Hold:
     contact_smoothing_m: float = _param(1.0e-3, 1.0e-5, 0.05, "[est] softplus width of penetration",
                                         lo_open=True)
     friction_slip_mps: float = _param(0.01, 1.0e-4, 1.0, "[est] Coulomb regularisation speed", lo_open=True)
-    release_delay_s: float = _param(0.0, 0.0, 10.0, "issue: restraint lets go after a delay, default 0")
+    release_delay_s: float = _param(0.0, 0.0, 10.0, "sequence: the restraint lets go after this delay")
     restraint_stiffness_npm: float = _param(1.3e7, 0.0, 1.0e9, "[est] 20 rad/s on 32.7 t")
     restraint_damping_nspm: float = _param(1.3e6, 0.0, 1.0e9, "[est] critical on 32.7 t")
 
@@ -130,16 +130,16 @@ class Chute:
     riser_rated_strain: float = _param(0.2, 0.01, 0.5, "nylon 20-25 % at rated load (REFERENCE.md)")
     riser_damping_ratio: float = _param(0.3, 0.0, 2.0, "[est] of the canopy-on-riser mode")
     rotational_damping: float = _param(0.5, 0.0, 10.0, "[est] canopy pitch/yaw damping coefficient")
-    model: ChuteModel = _param(ChuteModel.KIRCHHOFF, None, None, "issue: Kirchhoff or ref. [9]",
+    model: ChuteModel = _param(ChuteModel.KIRCHHOFF, None, None, "paper Eq. (2)-(3), or the tension model of its ref. [9]",
                                static=True)
 
 
 @_pytree
 class Sim:
     """Time grid: static, since it fixes the number of steps and the output shape."""
-    dt_s: float = _param(0.0025, 1.0e-5, 0.05, "converged: tests/test_convergence.py", lo_open=True,
+    dt_s: float = _param(0.01, 1.0e-5, 0.05, "converged: tests/test_convergence.py", lo_open=True,
                          static=True)
-    duration_s: float = _param(12.0, 0.01, 120.0, "12 s of flight (issue)", lo_open=True, static=True)
+    duration_s: float = _param(12.0, 0.01, 120.0, "12 s of flight", lo_open=True, static=True)
     output_interval_s: float = _param(0.02, 1.0e-5, 10.0, "saved samples", lo_open=True, static=True)
 
 

@@ -22,11 +22,19 @@ def _concrete(x):
     return not isinstance(x, jax.core.Tracer)
 
 
+def _numeric(value):
+    try:
+        dtype = np.asarray(value).dtype
+    except (TypeError, ValueError):
+        return False
+    return jax.numpy.issubdtype(dtype, jax.numpy.integer) or jax.numpy.issubdtype(dtype, jax.numpy.floating)
+
+
 def _check_range(path, value, meta):
     lo, hi = meta["range"]
     if lo is None:
         return
-    if isinstance(value, (bool, np.bool_)):
+    if isinstance(value, (bool, np.bool_)) or not _numeric(value):
         raise ScenarioError(f"{path} = {value!r}: expected a number in [{lo}, {hi}]")
     arr = np.asarray(value, dtype=float)
     opener = "(" if meta.get("lo_open") else "["
@@ -47,14 +55,25 @@ def _walk(obj, prefix):
             yield path, value, f.metadata
 
 
+OMEGA_DT_MAX = 1.0   # RK4 is stable to |omega dt| = 2.83 on the imaginary axis; keep a margin
+
+
 def stable_dt(scenario):
-    """Largest time step (s) that keeps omega * dt <= 0.5 for the stiffest mode we know of:
-    the vehicle bouncing on its contact points and the canopy bouncing on the riser."""
+    """Largest time step (s) with omega * dt <= OMEGA_DT_MAX for the stiffest modes we know:
+    the vehicle bouncing on its cradle contacts, the canopy bouncing on the riser, and the
+    canopy swinging about its confluence point under the steady pull q CA."""
+    from .atmosphere import density
+    from .physics import parachute
     v, hold = scenario.vehicle, scenario.hold
-    omegas = [math.sqrt(2 * v.cradle_stations * float(hold.contact_stiffness_npm) / float(v.mass_kg))]
+    f = lambda x: np.asarray(x, dtype=float)    # batched concrete fields: take the worst case
+    omegas = [np.max(np.sqrt(2 * v.cradle_stations * f(hold.contact_stiffness_npm) / f(v.mass_kg)))]
     if scenario.chute is not None:
-        omegas.append(math.sqrt(float(riser_stiffness(scenario.chute)) / float(scenario.chute.mass_kg)))
-    return 0.5 / max(omegas)
+        c, carrier = scenario.chute, scenario.carrier
+        omegas.append(np.max(np.sqrt(f(riser_stiffness(c)) / f(c.mass_kg))))
+        q = 0.5 * f(density(carrier.altitude_m)) * f(carrier.speed_mps) ** 2
+        swing = q * f(c.drag_area_m2) * f(parachute.line_length(c))
+        omegas.append(np.max(np.sqrt(swing / f(parachute.inertia_diag(c)[1]))))
+    return OMEGA_DT_MAX / max(omegas)
 
 
 def validate(scenario):
@@ -79,16 +98,14 @@ def validate(scenario):
     if _all_concrete(v.nose_length_m, v.length_m) and float(v.nose_length_m) > 0.5 * float(v.length_m):
         raise ScenarioError(f"scenario.vehicle.nose_length_m = {float(v.nose_length_m)!r} is outside "
                             f"the allowed range (0, {0.5 * float(v.length_m):g}] (half the length)")
-    leaves = [scenario.hold.contact_stiffness_npm, v.mass_kg]
-    if scenario.chute is not None:
-        c = scenario.chute
-        leaves += [c.riser_rated_load_n, c.riser_rated_strain, c.riser_length_m, c.mass_kg]
-    if _all_concrete(*leaves):
+    try:
         dt_max = stable_dt(scenario)
-        if scenario.sim.dt_s > dt_max:
-            raise ScenarioError(
-                f"scenario.sim.dt_s = {scenario.sim.dt_s!r} is outside the allowed range (0, {dt_max:.3g}] "
-                f"set by the contact and riser stiffness (omega * dt <= 0.5)")
+    except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
+        dt_max = None           # stiffness or masses are traced: checked where they were concrete
+    if dt_max is not None and scenario.sim.dt_s > dt_max:
+        raise ScenarioError(
+            f"scenario.sim.dt_s = {scenario.sim.dt_s!r} is outside the allowed range (0, {dt_max:.3g}] "
+            f"set by the contact, riser and canopy stiffness (omega * dt <= {OMEGA_DT_MAX:g})")
     if scenario.sim.output_interval_s < scenario.sim.dt_s:
         raise ScenarioError(f"scenario.sim.output_interval_s = {scenario.sim.output_interval_s!r} is "
                             f"outside the allowed range [dt_s = {scenario.sim.dt_s!r}, 10]")

@@ -8,6 +8,7 @@ or hundreds of metres, where float32 keeps millimetres.
 import jax.numpy as jnp
 
 from ..atmosphere import G0_MPS2
+from ..rotation import rotate, unrotate
 
 
 def carrier_to_world(carrier):
@@ -20,15 +21,15 @@ def carrier_to_world(carrier):
 
 def gravity(carrier):
     """Gravity acceleration in carrier axes: -g along the world vertical."""
-    return carrier_to_world(carrier).T @ jnp.array([0.0, 0.0, -G0_MPS2])
+    return unrotate(carrier_to_world(carrier), jnp.array([0.0, 0.0, -G0_MPS2]))
 
 
 def free_stream(carrier):
     """Air velocity relative to the carrier in carrier axes: -V along the world horizontal."""
-    return carrier_to_world(carrier).T @ jnp.stack([-carrier.speed_mps, 0.0 * carrier.speed_mps,
-                                                    0.0 * carrier.speed_mps])
+    return unrotate(carrier_to_world(carrier), jnp.stack([-carrier.speed_mps, 0.0 * carrier.speed_mps,
+                                                         0.0 * carrier.speed_mps]))
 
 
 def altitude(position_c, carrier):
     """Geopotential altitude of a carrier-frame point; the sill flies at the carrier altitude."""
-    return carrier.altitude_m + (carrier_to_world(carrier) @ position_c)[2]
+    return carrier.altitude_m + rotate(carrier_to_world(carrier), position_c)[..., 2]

@@ -31,5 +31,5 @@ def riser_force(p_nozzle, v_nozzle, p_conf, v_conf, chute):
     d = p_conf - p_nozzle
     length = safe_norm(d, eps=1e-9)
     u = d / length
-    t = tension(length - chute.riser_length_m, u @ (v_conf - v_nozzle), chute)
+    t = tension(length - chute.riser_length_m, jnp.sum(u * (v_conf - v_nozzle)), chute)
     return t * u, t

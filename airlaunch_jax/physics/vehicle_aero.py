@@ -17,27 +17,47 @@ and w_c its crossflow part (|w_c| = |w| sin a, w_a = |w| cos a):
   axial (at the CG): F_x = -(rho/2) C_A0 S_ref w_a |w_a|.
 """
 import jax.numpy as jnp
+import numpy as np
 
 from ..atmosphere import air_data
+from ..rotation import rotate, unrotate
 from ..smooth import safe_norm
 from . import frames, vehicle_body, wake
 
 # Jorgensen (NASA TR R-474), crossflow drag proportionality factor eta vs fineness ratio.
-ETA_FINENESS = jnp.array([5.0, 7.0, 10.0, 15.0, 20.0])
-ETA_VALUE = jnp.array([0.62, 0.65, 0.68, 0.72, 0.75])
+ETA_FINENESS = (5.0, 7.0, 10.0, 15.0, 20.0)
+ETA_VALUE = (0.62, 0.65, 0.68, 0.72, 0.75)
 # Jorgensen (NASA TR R-474), crossflow drag coefficient vs crossflow Mach number;
 # 1.2 is the subcritical value, held to M_c = 0.2 [est: plateau below the first tabled point].
-CDN_MACH = jnp.array([0.0, 0.2, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0])
-CDN_VALUE = jnp.array([1.2, 1.2, 1.29, 1.34, 1.41, 1.51, 1.66, 1.85, 2.00])
+CDN_MACH = (0.0, 0.2, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+CDN_VALUE = (1.2, 1.2, 1.29, 1.34, 1.41, 1.51, 1.66, 1.85, 2.00)
+
+
+def _hinge_table(x_knots, y_knots):
+    """A table as y0 + sum of slope changes times relu(x - x_k): the same piecewise-linear
+    interpolation as jnp.interp inside the table, held constant outside, in a handful of
+    vector operations (no search)."""
+    x_knots = np.asarray(x_knots, dtype=float)
+    slopes = np.diff(np.asarray(y_knots, dtype=float)) / np.diff(x_knots)
+    changes = np.diff(np.concatenate([[0.0], slopes, [0.0]]))
+
+    def f(x):
+        x = jnp.asarray(x)[..., None]
+        return y_knots[0] + jnp.sum(changes * jnp.maximum(x - x_knots, 0.0), axis=-1)
+    return f
+
+
+_eta_table = _hinge_table(ETA_FINENESS, ETA_VALUE)
+_cdn_table = _hinge_table(CDN_MACH, CDN_VALUE)
 
 
 def crossflow_factor(vehicle, aero):
-    table = jnp.interp(vehicle.length_m / vehicle.diameter_m, ETA_FINENESS, ETA_VALUE)
+    table = _eta_table(vehicle.length_m / vehicle.diameter_m)
     return jnp.where(aero.crossflow_factor < 0.0, table, aero.crossflow_factor)
 
 
 def crossflow_drag_coefficient(crossflow_mach):
-    return jnp.interp(crossflow_mach, CDN_MACH, CDN_VALUE)
+    return _cdn_table(crossflow_mach)
 
 
 def strip_geometry(vehicle):
@@ -73,11 +93,11 @@ def air_loads(pos, rot, vel, omega_c, scenario):
     pts = pos + arms
     v_pts = vel + jnp.cross(omega_c, arms)
     u_air = wake.air_velocity(pts, scenario.carrier, scenario.hold, aero)
-    w_body = (v_pts - u_air) @ rot
+    w_body = unrotate(rot, v_pts - u_air)
     air = air_data(frames.altitude(pos, scenario.carrier))
     s_ref = jnp.pi * vehicle_body.radius(vehicle) ** 2
     f_body = strip_loads_body(w_body, air.density_kgpm3, air.speed_of_sound_mps, width, dx, d_area,
                               crossflow_factor(vehicle, aero), aero.axial_coefficient, s_ref)
-    f_c = f_body @ rot.T
+    f_c = rotate(rot, f_body)
     # axial parts lie along the axis through the CG and add no moment
     return jnp.sum(f_c, axis=0), jnp.sum(jnp.cross(arms, f_c), axis=0)

@@ -7,14 +7,14 @@ import jax.numpy as jnp
 
 from ..atmosphere import air_data
 from ..physics import contact, frames, parachute, riser, rigid_body, vehicle_aero, vehicle_body
-from ..rotation import quat_derivative, quat_to_matrix
+from ..rotation import quat_derivative, quat_to_matrix, rotate, unrotate
 from ..scenario import ChuteModel
 from .state import BodyState, State
 
 
 def vehicle_frame(vs):
     rot = quat_to_matrix(vs.quaternion)
-    return rot, rot @ vs.angular_velocity_radps
+    return rot, rotate(rot, vs.angular_velocity_radps)
 
 
 def nozzle_point(vs, rot, omega_c, vehicle):
@@ -31,13 +31,7 @@ def confluence_point(cs, chute):
 
 def hold_loads(vs, rot, omega_c, t, initial_pos, scenario):
     v, hold = scenario.vehicle, scenario.hold
-    args = (vs.position_m, rot, vs.velocity_mps, omega_c, v, hold)
-    f = jnp.zeros(3)
-    m = jnp.zeros(3)
-    for law in (contact.floor_contact, contact.sill_contact, contact.ceiling_contact,
-                contact.wall_contact):
-        fi, mi = law(*args)
-        f, m = f + fi, m + mi
+    f, m = contact.hold_contact(vs.position_m, rot, vs.velocity_mps, omega_c, v, hold)
     f = f + contact.restraint(vs.position_m, vs.velocity_mps, t, initial_pos, hold)
     return f, m
 
@@ -53,16 +47,16 @@ def chute_loads(state, rot, omega_c, t, scenario):
         rho = air_data(frames.altitude(p_n, carrier)).density_kgpm3
         f_n = parachute.simple_tension(c, v_n - u_inf, rho, t, speed)
         rates = BodyState(jnp.zeros(3), jnp.zeros(4), jnp.zeros(3), jnp.zeros(3))
-        return f_n, jnp.cross(arm_n, f_n), rates, jnp.sqrt(f_n @ f_n)
+        return f_n, jnp.cross(arm_n, f_n), rates, jnp.sqrt(jnp.sum(f_n * f_n))
     rot_c, arm_c, p_conf = confluence_point(cs, c)
-    omega_cc = rot_c @ cs.angular_velocity_radps
-    v_chute = rot_c @ cs.velocity_mps + u_inf          # canopy velocity relative to the carrier
+    omega_cc = rotate(rot_c, cs.angular_velocity_radps)
+    v_chute = rotate(rot_c, cs.velocity_mps) + u_inf          # canopy velocity relative to the carrier
     v_conf = v_chute + jnp.cross(omega_cc, arm_c)
     f_n, tension = riser.riser_force(p_n, v_n, p_conf, v_conf, c)
     rho = air_data(frames.altitude(cs.position_m, carrier)).density_kgpm3
     f_aero, m_aero = parachute.aero_loads(c, cs.velocity_mps, cs.angular_velocity_radps, rho, t, speed)
-    f_riser_b = rot_c.T @ (-f_n)
-    f_b = f_aero + f_riser_b + rot_c.T @ (c.mass_kg * frames.gravity(carrier))
+    f_riser_b = unrotate(rot_c, -f_n)
+    f_b = f_aero + f_riser_b + unrotate(rot_c, c.mass_kg * frames.gravity(carrier))
     m_b = m_aero + jnp.cross(jnp.array([1.0, 0.0, 0.0]) * parachute.line_length(c), f_riser_b)
     v_dot, w_dot = parachute.kirchhoff_rates(c, cs.velocity_mps, cs.angular_velocity_radps, f_b, m_b, rho)
     rates = BodyState(v_chute, quat_derivative(cs.quaternion, cs.angular_velocity_radps), v_dot, w_dot)

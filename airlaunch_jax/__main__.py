@@ -1,0 +1,4 @@
+"""`python -m airlaunch_jax`: the `airlaunch` command."""
+from .cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,102 @@
+"""The `airlaunch` command: simulate one scenario, or run the source paper's studies.
+
+    airlaunch run [--scenario FILE.toml] [--out results]
+    airlaunch study [--out results]
+"""
+import argparse
+import os
+import sys
+
+from .sim.metrics import NAMES
+
+_UNITS = {"_dps": "deg/s", "_deg": "deg", "_s": "s", "_m": "m"}
+
+
+def _unit(name):
+    return next((u for suffix, u in _UNITS.items() if name.endswith(suffix)), "")
+
+
+def _metrics_table(values):
+    """Plain-text table of the metrics: name, value, unit."""
+    width = max(len(n) for n in values)
+    lines = [f"{'metric':<{width}}  {'value':>12}  unit", "-" * (width + 22)]
+    for name in NAMES:
+        lines.append(f"{name:<{width}}  {values[name]:>12.4f}  {_unit(name)}")
+    for name in ("ignition_found", "finite"):
+        lines.append(f"{name:<{width}}  {str(values[name]):>12}")
+    return "\n".join(lines)
+
+
+def _load(path):
+    try:
+        from . import load_scenario
+    except ImportError:
+        from .scenario_toml import load_scenario
+    return load_scenario(path)
+
+
+def _cmd_run(args):
+    from . import ScenarioError, default_scenario, metrics, simulate
+    from .plotting import plot_trajectory
+    from .studies import metrics_dict, varied_values, write_metrics_csv
+
+    try:
+        scenario = _load(args.scenario) if args.scenario else default_scenario()
+        source = args.scenario or "built-in default scenario"
+        print(f"simulating {source} ...", flush=True)
+        traj = simulate(scenario)
+    except (ScenarioError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    values = metrics_dict(metrics(traj))
+    os.makedirs(args.out, exist_ok=True)
+    csv_path = os.path.join(args.out, "run_metrics.csv")
+    png_path = os.path.join(args.out, "run_trajectory.png")
+    write_metrics_csv([{"study": "run", "case": source, **varied_values(scenario), **values}],
+                      csv_path)
+    plot_trajectory(traj, scenario, png_path)
+    print(_metrics_table(values))
+    print(f"wrote {csv_path} and {png_path}")
+    if not values["finite"]:
+        print("WARNING: the simulation went non-finite (NaN or infinity in the state); every "
+              "sample and metric is NaN. Try a smaller sim.dt_s or check the scenario's "
+              "stiffness and damping values.", file=sys.stderr)
+        return 1
+    if not values["ignition_found"]:
+        print("note: no pitch peak after exit before the end of the span; the ignition "
+              "values are those at the end of the span.")
+    return 0
+
+
+def _cmd_study(args):
+    from .studies import run_studies
+
+    results = run_studies(out_dir=args.out, progress=lambda line: print(line, flush=True))
+    with open(os.path.join(args.out, "study_trends.md")) as f:
+        print()
+        print(f.read())
+    held = sum(h for _, h in results)
+    print(f"{held} of {len(results)} sub-claims hold; figures and tables in {args.out}/")
+    return 0
+
+
+def _parser():
+    p = argparse.ArgumentParser(
+        prog="airlaunch",
+        description="Extraction of a launch vehicle from a cargo aircraft's hold (JAX).")
+    sub = p.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="simulate one scenario; print and save its metrics and plot")
+    run.add_argument("--scenario", metavar="FILE.toml", default=None,
+                     help="scenario file (default: the built-in default scenario)")
+    run.add_argument("--out", default="results", help="output folder (default: results)")
+    run.set_defaults(func=_cmd_run)
+    study = sub.add_parser("study", help="run the source paper's studies 3.1-3.3 and check trends")
+    study.add_argument("--out", default="results", help="output folder (default: results)")
+    study.set_defaults(func=_cmd_study)
+    return p
+
+
+def main(argv=None):
+    """Entry point of the `airlaunch` console script; returns the exit status."""
+    args = _parser().parse_args(argv)
+    return args.func(args)

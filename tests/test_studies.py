@@ -1,0 +1,139 @@
+"""Study figures are written, and the trend checker marks tables that hold and that fail."""
+import dataclasses
+import math
+
+import pytest
+
+import airlaunch_jax as al
+from airlaunch_jax import studies
+from airlaunch_jax.plotting import plot_study, plot_trajectory
+from airlaunch_jax.sim.metrics import NAMES
+
+
+def _short(s, **carrier):
+    s = dataclasses.replace(s, sim=dataclasses.replace(s.sim, duration_s=1.0))
+    if carrier:
+        s = dataclasses.replace(s, carrier=dataclasses.replace(s.carrier, **carrier))
+    return s
+
+
+@pytest.fixture(scope="module")
+def short_runs():
+    base = _short(al.default_scenario())
+    steep = _short(al.default_scenario(), pitch_deg=8.0)
+    return [("pitch 5 deg", base, al.simulate(base)), ("pitch 8 deg", steep, al.simulate(steep))]
+
+
+def _is_png(path):
+    data = path.read_bytes()
+    return len(data) > 1000 and data[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plot_study_writes_png(tmp_path, short_runs):
+    path = tmp_path / "study.png"
+    plot_study("short study", [(label, traj) for label, _, traj in short_runs], path)
+    assert _is_png(path)
+
+
+def test_plot_trajectory_writes_png(tmp_path, short_runs):
+    _, scenario, traj = short_runs[0]
+    path = tmp_path / "run.png"
+    plot_trajectory(traj, scenario, path)
+    assert _is_png(path)
+    other = tmp_path / "run_default_hold.png"
+    plot_trajectory(traj, None, other)
+    assert _is_png(other)
+
+
+def test_studies_vary_one_value_each():
+    by_id = {sid: cases for sid, _, cases in studies.STUDIES}
+    assert [s.carrier.pitch_deg for _, s in by_id["3.1"]] == [3.0, 5.0, 8.0]
+    assert all(s.chute.drag_area_m2 == 3.0 for _, s in by_id["3.1"])
+    assert [s.chute is None for _, s in by_id["3.2"]] == [False, True]
+    assert [s.chute.drag_area_m2 for _, s in by_id["3.3"]] == [2.0, 3.0, 4.0]
+    assert all(s.carrier.pitch_deg == 5.0 for _, s in by_id["3.2"] + by_id["3.3"])
+
+
+def _case(**values):
+    row = {name: 0.0 for name in NAMES}
+    row.update(ignition_found=True, finite=True)
+    row.update(values)
+    return row
+
+
+def _table_where_all_hold():
+    return {
+        "3.1": {
+            studies.PITCH_3: _case(exit_time_s=7.0, min_ceiling_clearance_m=0.2, ignition_altitude_m=9800.0),
+            studies.PITCH_5: _case(exit_time_s=6.0, min_ceiling_clearance_m=0.4, ignition_altitude_m=9850.0),
+            studies.PITCH_8: _case(exit_time_s=5.0, min_ceiling_clearance_m=0.6, ignition_altitude_m=9900.0),
+        },
+        "3.2": {
+            studies.WITH_CHUTE: _case(exit_time_s=6.0, min_ceiling_clearance_m=0.4,
+                                      ignition_pitch_deg=85.0, max_pitch_rate_dps=20.0),
+            studies.WITHOUT_CHUTE: _case(exit_time_s=8.0, min_ceiling_clearance_m=-0.1,
+                                         ignition_found=False, ignition_pitch_deg=140.0,
+                                         max_pitch_rate_dps=35.0),
+        },
+        "3.3": {
+            studies.CA_2: _case(max_pitch_deg=110.0, max_pitch_rate_dps=26.0, exit_time_s=6.5,
+                                min_ceiling_clearance_m=0.3),
+            studies.CA_3: _case(max_pitch_deg=88.0, max_pitch_rate_dps=22.0, exit_time_s=6.0,
+                                min_ceiling_clearance_m=0.4),
+            studies.CA_4: _case(max_pitch_deg=75.0, max_pitch_rate_dps=19.0, exit_time_s=5.5,
+                                min_ceiling_clearance_m=0.5),
+        },
+        studies.BASELINE_STUDY: {studies.BASELINE_CASE: _case(ignition_pitch_deg=85.0)},
+    }
+
+
+def test_trends_hold_on_a_table_that_follows_the_paper():
+    rows = studies.evaluate_trends(_table_where_all_hold())
+    assert len(rows) == 14
+    assert all(r.holds for r in rows), [r.claim for r in rows if not r.holds]
+    text = studies.trend_table_markdown(rows)
+    assert text.count("**HOLDS**") == 14 and "DOES NOT HOLD" not in text
+
+
+def test_trends_fail_where_the_table_contradicts_the_paper():
+    table = _table_where_all_hold()
+    # exit gets later with carrier pitch, the 5 deg case strikes the ceiling
+    table["3.1"][studies.PITCH_8]["exit_time_s"] = 6.5
+    table["3.1"][studies.PITCH_5]["min_ceiling_clearance_m"] = -0.1
+    # with the parachute: no pitch peak, and the vehicle spins faster than without
+    table["3.2"][studies.WITH_CHUTE].update(ignition_found=False, ignition_pitch_deg=95.0,
+                                            max_pitch_rate_dps=40.0)
+    # a non-finite run fails its comparisons; equal values are no strict ordering
+    table["3.3"][studies.CA_4]["max_pitch_deg"] = math.nan
+    table["3.3"][studies.CA_4]["exit_time_s"] = 6.0
+    # baseline below the window
+    table[studies.BASELINE_STUDY][studies.BASELINE_CASE].update(ignition_pitch_deg=60.0)
+    rows = studies.evaluate_trends(table)
+    failed = {(r.trend[0], r.claim.split(":")[0]) for r in rows if not r.holds}
+    assert failed == {
+        ("1", "faster separation"), ("1", "less ceiling risk"),
+        ("2", "ignition attitude reached"), ("2", "pitch rate restrained"),
+        ("3", "lower max pitch"), ("3", "faster separation"),
+        ("B", "75 <= ignition_pitch_deg <= 90"),
+    }
+    # each sub-claim is its own row: the two parts of "ignition attitude reached" both fail
+    assert sum(not r.holds and r.trend.startswith("2") and "attitude" in r.claim
+               for r in rows) == 2
+    held = {(r.trend[0], r.claim.split(":")[0]) for r in rows if r.holds}
+    assert ("1", "better ignition altitude") in held and ("3", "lower max pitch rate") in held
+    assert "DOES NOT HOLD" in studies.trend_table_markdown(rows)
+
+
+def test_missing_cases_fail_rather_than_raise():
+    rows = studies.evaluate_trends({})
+    assert len(rows) == 14 and not any(r.holds for r in rows)
+
+
+def test_metrics_csv_round_trip(tmp_path):
+    values = _case(exit_time_s=5.5, ignition_pitch_deg=math.nan, ignition_found=False)
+    path = tmp_path / "m.csv"
+    studies.write_metrics_csv([{"study": "3.2", "case": studies.WITHOUT_CHUTE,
+                                "carrier_pitch_deg": 5.0, "chute_drag_area_m2": "none", **values}], path)
+    back = studies.read_metrics_csv(path)["3.2"][studies.WITHOUT_CHUTE]
+    assert back["exit_time_s"] == 5.5 and math.isnan(back["ignition_pitch_deg"])
+    assert back["ignition_found"] is False and back["finite"] is True

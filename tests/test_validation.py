@@ -1,0 +1,158 @@
+"""Checks before tracing: each refusal names the field path, the bad value and the range."""
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import pytest
+
+import airlaunch_jax as A
+from airlaunch_jax import ScenarioError, default_scenario, validate
+from airlaunch_jax.validation import stable_dt
+
+
+def _replace(scenario, part, **changes):
+    return dataclasses.replace(scenario, **{part: dataclasses.replace(getattr(scenario, part), **changes)})
+
+
+def _meta(scenario, part, name):
+    cls = type(getattr(scenario, part))
+    return {f.name: f.metadata for f in dataclasses.fields(cls)}[name]
+
+
+def _refusal(scenario):
+    with pytest.raises(ScenarioError) as err:
+        validate(scenario)
+    return str(err.value)
+
+
+def _assert_names_field_value_range(msg, part, name, value, meta):
+    lo, hi = meta["range"]
+    assert f"scenario.{part}.{name}" in msg
+    assert repr(float(value)) in msg
+    assert f"{lo:g}" in msg
+    assert f"{hi:g}" in msg
+
+
+def test_default_scenario_passes():
+    assert validate(default_scenario()) is True
+
+
+@pytest.mark.parametrize("part, name, value", [
+    ("vehicle", "mass_kg", -1.0),
+    ("chute", "drag_area_m2", -1.0),
+    ("carrier", "pitch_deg", 25.0),
+])
+def test_out_of_range(part, name, value):
+    s = default_scenario()
+    meta = _meta(s, part, name)
+    lo, hi = meta["range"]
+    assert not lo <= value <= hi  # the case really is outside the declared range
+    msg = _refusal(_replace(s, part, **{name: value}))
+    _assert_names_field_value_range(msg, part, name, value, meta)
+
+
+def test_open_lower_bound_is_refused():
+    s = default_scenario()
+    meta = _meta(s, "vehicle", "mass_kg")
+    assert meta["lo_open"]
+    lo, _ = meta["range"]
+    msg = _refusal(_replace(s, "vehicle", mass_kg=float(lo)))
+    _assert_names_field_value_range(msg, "vehicle", "mass_kg", lo, meta)
+    assert f"({lo:g}," in msg
+
+
+@pytest.mark.parametrize("part, name", [
+    ("carrier", "speed_mps"),
+    ("hold", "friction_coefficient"),
+    ("aero", "wake_downwash"),
+    ("chute", "riser_length_m"),
+])
+def test_nan_is_refused(part, name):
+    s = default_scenario()
+    meta = _meta(s, part, name)
+    msg = _refusal(_replace(s, part, **{name: float("nan")}))
+    _assert_names_field_value_range(msg, part, name, float("nan"), meta)
+
+
+def test_infinity_is_refused():
+    s = default_scenario()
+    msg = _refusal(_replace(s, "hold", contact_damping_nspm=float("inf")))
+    assert "scenario.hold.contact_damping_nspm" in msg
+    assert "inf" in msg
+
+
+def test_string_value_is_refused_with_field():
+    msg = _refusal(_replace(default_scenario(), "carrier", pitch_deg="5"))
+    assert "scenario.carrier.pitch_deg" in msg
+
+
+def test_dt_too_large_for_contact_stiffness():
+    s = default_scenario()
+    dt = 0.02
+    lo, hi = _meta(s, "sim", "dt_s")["range"]
+    assert lo < dt <= hi                 # inside the field's own range ...
+    bad = _replace(s, "sim", dt_s=dt)
+    limit = stable_dt(bad)
+    assert dt > limit                    # ... but beyond the stability limit
+    msg = _refusal(bad)
+    assert "scenario.sim.dt_s" in msg
+    assert repr(dt) in msg
+    assert f"{limit:.3g}" in msg
+
+
+def test_stability_limit_without_chute_follows_contact_stiffness():
+    s = dataclasses.replace(default_scenario(), chute=None)
+    limit = stable_dt(s)
+    assert validate(_replace(s, "sim", dt_s=0.5 * limit, output_interval_s=0.5 * limit)) is True
+    stiffer = _replace(s, "hold", contact_stiffness_npm=4.0 * s.hold.contact_stiffness_npm)
+    assert stable_dt(stiffer) == pytest.approx(0.5 * limit)
+
+
+def test_cradle_longer_than_vehicle_is_refused():
+    s = default_scenario()
+    msg = _refusal(_replace(s, "vehicle", cradle_fwd_m=s.vehicle.length_m + 1.0))
+    assert "scenario.vehicle.cradle_fwd_m" in msg
+
+
+def test_output_interval_below_dt_is_refused():
+    s = default_scenario()
+    msg = _refusal(_replace(s, "sim", output_interval_s=0.5 * s.sim.dt_s))
+    assert "scenario.sim.output_interval_s" in msg
+
+
+def test_simulate_refuses_before_tracing():
+    # simulate validates first, so a bad scenario is refused without running anything
+    with pytest.raises(ScenarioError) as err:
+        A.simulate(_replace(default_scenario(), "vehicle", mass_kg=-1.0))
+    assert "scenario.vehicle.mass_kg" in str(err.value)
+
+
+def test_not_a_scenario_is_refused():
+    with pytest.raises(ScenarioError):
+        validate(default_scenario().carrier)
+
+
+def test_traced_field_passes_under_jit():
+    s = default_scenario()
+    seen = []
+
+    @jax.jit
+    def f(pitch_deg):
+        scenario = _replace(s, "carrier", pitch_deg=pitch_deg)
+        seen.append(validate(scenario))
+        return scenario.carrier.pitch_deg * 2.0
+
+    assert float(f(jnp.float32(s.carrier.pitch_deg))) == pytest.approx(2.0 * s.carrier.pitch_deg)
+    # validate ran at trace time and reported that not every field could be checked
+    assert seen == [False]
+
+
+def test_traced_field_is_not_inspected():
+    # a traced value cannot be checked, so even one outside the range passes through
+    s = default_scenario()
+    _, hi = _meta(s, "carrier", "pitch_deg")["range"]
+    out = jax.jit(lambda p: validate(_replace(s, "carrier", pitch_deg=p)) or p)(jnp.float32(hi + 5.0))
+    assert float(out) == pytest.approx(hi + 5.0)
+    # the same value given concretely is refused
+    with pytest.raises(ScenarioError):
+        validate(_replace(s, "carrier", pitch_deg=hi + 5.0))
