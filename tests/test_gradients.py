@@ -1,0 +1,80 @@
+"""Gradients of every metric through the whole simulation, against central differences.
+
+float64 throughout. The metrics are piecewise smooth in the parameters (crossings are
+located by interpolation inside a step, maxima are taken over steps), so central
+differences with a small step agree with forward- and reverse-mode derivatives wherever
+the parameter does not move a maximum from one step to another; the steps below are far
+too small for that at the baseline.
+"""
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import airlaunch_jax as aj
+from airlaunch_jax.sim.metrics import NAMES
+
+jax.config.update("jax_enable_x64", True)
+
+BASE = aj.default_scenario()
+
+
+def with_params(pitch_deg, drag_area_m2):
+    return dataclasses.replace(
+        BASE,
+        carrier=dataclasses.replace(BASE.carrier, pitch_deg=pitch_deg),
+        chute=dataclasses.replace(BASE.chute, drag_area_m2=drag_area_m2))
+
+
+def metric_vector(params):
+    m = aj.metrics(aj.simulate(with_params(params[0], params[1])))
+    return jnp.stack([getattr(m, name) for name in NAMES])
+
+
+metric_vector_jit = jax.jit(metric_vector)
+P0 = jnp.array([BASE.carrier.pitch_deg, BASE.chute.drag_area_m2], dtype=jnp.float64)
+STEPS = (1e-4, 1e-4)   # deg, m^2: small enough to stay inside one smooth piece
+
+
+@pytest.fixture(scope="module")
+def jacobian():
+    return np.asarray(jax.jit(jax.jacfwd(metric_vector))(P0))
+
+
+@pytest.fixture(scope="module")
+def central_differences():
+    cols = []
+    for i, h in enumerate(STEPS):
+        e = jnp.zeros(2).at[i].set(h)
+        cols.append((metric_vector_jit(P0 + e) - metric_vector_jit(P0 - e)) / (2 * h))
+    return np.stack([np.asarray(c) for c in cols], axis=1)
+
+
+def test_baseline_metrics_are_finite_and_ignition_found():
+    m = aj.metrics(aj.simulate(with_params(*P0)))
+    assert bool(m.finite) and bool(m.ignition_found)
+
+
+@pytest.mark.parametrize("param", [0, 1], ids=["carrier_pitch", "drag_area"])
+@pytest.mark.parametrize("name", NAMES)
+def test_forward_mode_matches_central_differences(jacobian, central_differences, name, param):
+    i = NAMES.index(name)
+    exact, fd = jacobian[i, param], central_differences[i, param]
+    assert np.isfinite(exact), (name, exact)
+    # ignition pitch rate is zero at a peak by construction: compare absolutely there
+    scale = max(abs(fd), abs(exact), 1e-6 if name == "ignition_pitch_rate_dps" else 1e-3)
+    assert abs(exact - fd) <= 2e-3 * scale + 1e-7, (name, exact, fd)
+
+
+def test_reverse_mode_matches_forward_mode(jacobian):
+    """jax.grad (reverse mode through the scan) gives the same row as jacfwd."""
+    i = NAMES.index("ignition_pitch_deg")
+    g = jax.jit(jax.grad(lambda p: metric_vector(p)[i]))(P0)
+    np.testing.assert_allclose(np.asarray(g), jacobian[i], rtol=1e-7, atol=1e-9)
+
+
+def test_pitch_and_drag_area_move_ignition_pitch_the_expected_way(jacobian):
+    """A larger parachute holds the rotation back: d(max pitch)/d(CA) < 0 (paper, 3.3)."""
+    assert jacobian[NAMES.index("max_pitch_deg"), 1] < 0.0
