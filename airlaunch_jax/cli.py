@@ -28,10 +28,7 @@ def _metrics_table(values):
 
 
 def _load(path):
-    try:
-        from . import load_scenario
-    except ImportError:
-        from .scenario_toml import load_scenario
+    from .scenario_toml import load_scenario
     return load_scenario(path)
 
 
