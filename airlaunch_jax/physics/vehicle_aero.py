@@ -19,10 +19,9 @@ and w_c its crossflow part (|w_c| = |w| sin a, w_a = |w| cos a):
 import jax.numpy as jnp
 import numpy as np
 
-from ..atmosphere import air_data
 from ..rotation import rotate, unrotate
 from ..smooth import safe_norm
-from . import frames, vehicle_body, wake
+from . import vehicle_body, wake
 
 # Jorgensen (NASA TR R-474), crossflow drag proportionality factor eta vs fineness ratio.
 ETA_FINENESS = (5.0, 7.0, 10.0, 15.0, 20.0)
@@ -85,16 +84,19 @@ def strip_loads_body(w_body, rho, speed_of_sound, width, dx, d_area, eta, c_a0, 
     return potential + viscous + axial
 
 
-def air_loads(pos, rot, vel, omega_c, scenario):
-    """Force and moment about the CG (carrier axes) of the air on the vehicle."""
+def air_loads(pos, rot, vel, omega_c, air, scenario):
+    """Force and moment about the CG (carrier axes) of the air on the vehicle.
+
+    The narrow interface a wake surrogate must keep: the pose and rates relative to the
+    carrier and the air data (`atmosphere.AirData` at the vehicle) in; force and moment out.
+    """
     vehicle, aero = scenario.vehicle, scenario.aero
     x, dx, width, d_area = strip_geometry(vehicle)
-    arms = jnp.outer(x, rot[:, 0])
+    arms = x[:, None] * rot[:, 0][None, :]
     pts = pos + arms
     v_pts = vel + jnp.cross(omega_c, arms)
     u_air = wake.air_velocity(pts, scenario.carrier, scenario.hold, aero)
     w_body = unrotate(rot, v_pts - u_air)
-    air = air_data(frames.altitude(pos, scenario.carrier))
     s_ref = jnp.pi * vehicle_body.radius(vehicle) ** 2
     f_body = strip_loads_body(w_body, air.density_kgpm3, air.speed_of_sound_mps, width, dx, d_area,
                               crossflow_factor(vehicle, aero), aero.axial_coefficient, s_ref)

@@ -71,7 +71,8 @@ def derivatives(state: State, t, initial_pos, scenario):
     f, m = hold_loads(vs, rot, omega_c, t, initial_pos, scenario)
     force, moment = force + f, m
     if scenario.aero is not None:
-        f, m = vehicle_aero.air_loads(vs.position_m, rot, vs.velocity_mps, omega_c, scenario)
+        air = air_data(frames.altitude(vs.position_m, scenario.carrier))
+        f, m = vehicle_aero.air_loads(vs.position_m, rot, vs.velocity_mps, omega_c, air, scenario)
         force, moment = force + f, moment + m
     chute_rates, tension = None, jnp.zeros(())
     if scenario.chute is not None:
