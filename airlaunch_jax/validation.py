@@ -10,8 +10,10 @@ import math
 import jax
 import numpy as np
 
-from .physics import vehicle_body
+from .atmosphere import density
+from .physics import parachute
 from .physics.riser import stiffness as riser_stiffness
+from .scenario import ChuteModel, Scenario
 
 
 class ScenarioError(ValueError):
@@ -62,12 +64,10 @@ def stable_dt(scenario):
     """Largest time step (s) with omega * dt <= OMEGA_DT_MAX for the stiffest modes we know:
     the vehicle bouncing on its cradle contacts, the canopy bouncing on the riser, and the
     canopy swinging about its confluence point under the steady pull q CA."""
-    from .atmosphere import density
-    from .physics import parachute
     v, hold = scenario.vehicle, scenario.hold
     f = lambda x: np.asarray(x, dtype=float)    # batched concrete fields: take the worst case
     omegas = [np.max(np.sqrt(2 * v.cradle_stations * f(hold.contact_stiffness_npm) / f(v.mass_kg)))]
-    if scenario.chute is not None:
+    if scenario.chute is not None and scenario.chute.model == ChuteModel.KIRCHHOFF:
         c, carrier = scenario.chute, scenario.carrier
         omegas.append(np.max(np.sqrt(f(riser_stiffness(c)) / f(c.mass_kg))))
         q = 0.5 * f(density(carrier.altitude_m)) * f(carrier.speed_mps) ** 2
@@ -78,7 +78,6 @@ def stable_dt(scenario):
 
 def validate(scenario):
     """Raise ScenarioError for the first concrete field outside its range."""
-    from .scenario import ChuteModel, Scenario
     if not isinstance(scenario, Scenario):
         raise ScenarioError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
     concrete = True

@@ -34,12 +34,16 @@ def _edge_width(hold):
 
 
 def normal_force(penetration, separating_velocity, hold):
-    """Penalty force k*pen - c*v_sep where touching, never pulling (both smoothed)."""
+    """Penalty force k*pen - c*v_sep where touching, never pulling (both smoothed).
+
+    The outer ramp (no pull when separating fast) is itself gated by the contact indicator,
+    so a probe away from its surface feels nothing.
+    """
     s = hold.contact_smoothing_m
     touching = sigmoid(penetration, s)
     raw = (hold.contact_stiffness_npm * soft_relu(penetration, s)
            - hold.contact_damping_nspm * separating_velocity * touching)
-    return soft_relu(raw, 0.1 * hold.contact_stiffness_npm * s)
+    return touching * soft_relu(raw, 0.1 * hold.contact_stiffness_npm * s)
 
 
 def floor_probes(pos, rot, vehicle, hold):
@@ -52,7 +56,8 @@ def floor_probes(pos, rot, vehicle, hold):
 
 
 def radius_guard(vehicle):
-    """Deepest penetration still taken as contact (deeper means the edge is on the far side)."""
+    """Depth scale of the sill gate: contact fades out beyond twice this penetration
+    (deeper means the edge is on the far side of the cradle, not under it)."""
     return vehicle_body.radius(vehicle) + vehicle.cradle_height_m
 
 

@@ -42,12 +42,13 @@ def line_length(chute):
 def added_masses(chute, rho):
     """(a11, a22 = a33) and (a55 = a66) of the canopy [est].
 
-    Hemisphere of radius R = D0/2, volume 2/3 pi R^3, coefficient k on rho * volume
-    (REFERENCE.md); the same k for the axial and normal terms, and a55 = a11 (R/2)^2.
+    Hemisphere of radius R = D0/2, volume 2/3 pi R^3: a11 = k rho volume with k the
+    scenario's coefficient (REFERENCE.md); a cup moving sideways entrains less air than
+    one moving along its axis, so a22 = a33 = a11 / 2 [est]; a55 = a66 = a11 (R/2)^2 [est].
     """
     r = 0.5 * nominal_diameter(chute)
     a = chute.added_mass_coefficient * rho * (2.0 / 3.0) * jnp.pi * r**3
-    return jnp.stack([a, a, a]), jnp.stack([0.0 * a, 0.25 * a * r * r, 0.25 * a * r * r])
+    return jnp.stack([a, 0.5 * a, 0.5 * a]), jnp.stack([0.0 * a, 0.25 * a * r * r, 0.25 * a * r * r])
 
 
 def inertia_diag(chute):
@@ -62,7 +63,8 @@ def inertia_diag(chute):
 
 
 def aero_loads(chute, v_air_body, omega_b, rho, t_s, speed_mps):
-    """Drag at the aerodynamic centre and a rotational damping moment [est], body axes."""
+    """Drag at the aerodynamic centre and a rotational damping moment [est] (about all
+    three axes, roll included), body axes."""
     ca = drag_area(chute, t_s, speed_mps)
     speed = safe_norm(v_air_body, eps=1e-6)
     force = -0.5 * rho * ca * speed * v_air_body

@@ -23,7 +23,7 @@ def tension(stretch_m, stretch_rate_mps, chute):
     width = 1e-3 * chute.riser_length_m
     k, c = stiffness(chute), damping(chute)
     raw = k * soft_relu(stretch_m, width) + c * stretch_rate_mps * sigmoid(stretch_m, width)
-    return soft_relu(raw, k * width)
+    return sigmoid(stretch_m, width) * soft_relu(raw, k * width)
 
 
 def riser_force(p_nozzle, v_nozzle, p_conf, v_conf, chute):

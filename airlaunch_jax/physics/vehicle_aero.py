@@ -6,8 +6,9 @@ Jorgensen (NASA TR R-474, 1977), after Allen and Perkins (NACA TR 1048):
 The potential term is the slender-body normal force per unit length, q sin(2a) cos(a/2)
 dS/dx; the viscous term is the crossflow drag of each section, eta C_dn q_c D dx. Summing
 both over strips along the body, each strip seeing its own local air velocity (carrier
-wake, body rotation), gives Jorgensen's C_N and C_m exactly in uniform flow
-(sum of (x_m - x) dS/dx = V_b - S_b (l - x_m)) and extends them to a non-uniform wake.
+wake, body rotation), gives Jorgensen's C_N and C_m in uniform flow (the potential normal force exactly, the
+moment and the crossflow term to strip resolution, since the sum of (x_m - x) dS/dx tends
+to V_b - S_b (l - x_m)) and extends them to a non-uniform wake.
 Forces are then the paper's Eq. (1): F = q S C with q = rho V^2 / 2.
 
 Per strip, with w the strip's velocity relative to the air in body axes, w_a its axial

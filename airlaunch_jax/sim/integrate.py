@@ -1,8 +1,8 @@
 """Fixed-step RK4 in `lax.scan`, outputs saved every k steps, metrics reduced every step.
 
 Classic RK4 (e.g. Hairer, Norsett and Wanner, Solving ODEs I, II.1): fourth order, and with
-the contact stiffness bounded by validation (omega dt <= 0.5) well inside its stability
-limit (|omega dt| < 2.8). The quaternions are renormalised after each step.
+the stiffest modes bounded by validation (omega dt <= 1) inside its stability limit
+(|omega dt| < 2.8). The quaternions are renormalised after each step.
 
 The running reductions see every step: crossing times are located by linear interpolation
 inside the step where a signal changes sign, so they vary continuously with the parameters

@@ -4,6 +4,7 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
+from ..scenario import ChuteModel
 from ..validation import validate
 from .integrate import Running, integrate
 from .state import initial_state
@@ -27,7 +28,7 @@ class Trajectory:
     riser_tension_n: jax.Array
     vehicle_position_m: jax.Array     # (n, 3) CG, carrier axes (origin on the sill)
     vehicle_quaternion: jax.Array     # (n, 4) body to carrier
-    chute_position_m: jax.Array       # (n, 3) canopy, carrier axes (NaN without a parachute)
+    chute_position_m: jax.Array       # (n, 3) canopy, carrier axes (NaN without a 6-DOF canopy)
     running: Running                  # reductions that saw every step (SI, radians)
     finite: jax.Array                 # () bool
 
@@ -46,8 +47,8 @@ def _simulate(scenario):
     cat = lambda a, b: jnp.concatenate([jnp.asarray(a)[None], b], axis=0)
     states, obs, pitch, tension = jax.tree_util.tree_map(cat, first, samples)
     t = jnp.arange(n + 1) * (k * dt)
-    chute_pos = (states.chute.position_m if states.chute is not None
-                 else jnp.full((n + 1, 3), jnp.nan))
+    has_canopy = scenario.chute is not None and scenario.chute.model == ChuteModel.KIRCHHOFF
+    chute_pos = states.chute.position_m if has_canopy else jnp.full((n + 1, 3), jnp.nan)
     bad = ~run.finite
     mask = lambda x: jnp.where(bad, jnp.nan, x)
     return Trajectory(
