@@ -67,13 +67,18 @@ class Hold:
     ceiling_height_m: float = _param(4.11, 1.0, 10.0, "C-17 height aft of the wing box (REFERENCE.md)")
     ceiling_aft_x_m: float = _param(6.1, 0.0, 30.0,
                                     "[est] ceiling ends at the ramp hinge (door open above the ramp)")
-    friction_coefficient: float = _param(0.02, 0.0, 1.0, "[est] roller conveyor 0.01-0.03 (REFERENCE.md)")
+    friction_coefficient: float = _param(0.02, 0.0, 1.0,
+                                         "[est] rolling, along the cradle: 0.01-0.03 (REFERENCE.md)")
+    side_friction_coefficient: float = _param(0.4, 0.0, 2.0,
+                                              "[est] cradle wheels side-slipping; skin sliding on metal")
     contact_stiffness_npm: float = _param(6.0e6, 1.0e4, 1.0e9,
                                           "[est] per contact point: ~5 mm static deflection")
     contact_damping_nspm: float = _param(6.0e4, 0.0, 1.0e8, "[est] per point, ~0.3 of critical")
     contact_smoothing_m: float = _param(1.0e-3, 1.0e-5, 0.05, "[est] softplus width of penetration",
                                         lo_open=True)
-    friction_slip_mps: float = _param(0.01, 1.0e-4, 1.0, "[est] Coulomb regularisation speed", lo_open=True)
+    friction_slip_mps: float = _param(0.1, 1.0e-4, 1.0,
+                                      "[est] Coulomb regularisation speed (wheel side-slip creep)",
+                                      lo_open=True)
     release_delay_s: float = _param(0.0, 0.0, 10.0, "sequence: the restraint lets go after this delay")
     restraint_stiffness_npm: float = _param(1.3e7, 0.0, 1.0e9, "[est] 20 rad/s on 32.7 t")
     restraint_damping_nspm: float = _param(1.3e6, 0.0, 1.0e9, "[est] critical on 32.7 t")

@@ -30,13 +30,3 @@ def smoothstep(s):
 def window(x, lo, hi, width):
     """Smooth indicator of the interval [lo, hi]."""
     return sigmoid(x - lo, width) * sigmoid(hi - x, width)
-
-
-def smooth_coulomb(v_tangent, normal_force, mu, v_slip):
-    """Regularised Coulomb friction: -mu N v / sqrt(|v|^2 + v_slip^2).
-
-    Continuous through zero slip (Coulomb's law is recovered for |v| >> v_slip);
-    the regularisation width v_slip is a model parameter, not a numerical fudge.
-    """
-    speed = jnp.sqrt(jnp.sum(v_tangent * v_tangent, axis=-1, keepdims=True) + v_slip**2)
-    return -mu * normal_force[..., None] * v_tangent / speed

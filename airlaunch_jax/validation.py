@@ -10,7 +10,7 @@ import math
 import jax
 import numpy as np
 
-from .atmosphere import density
+from .atmosphere import G0_MPS2, density
 from .physics import parachute
 from .physics.riser import stiffness as riser_stiffness
 from .scenario import ChuteModel, Scenario
@@ -62,11 +62,14 @@ OMEGA_DT_MAX = 1.0   # RK4 is stable to |omega dt| = 2.83 on the imaginary axis;
 
 def stable_dt(scenario):
     """Largest time step (s) with omega * dt <= OMEGA_DT_MAX for the stiffest modes we know:
-    the vehicle bouncing on its cradle contacts, the canopy bouncing on the riser, and the
-    canopy swinging about its confluence point under the steady pull q CA."""
+    the vehicle bouncing on its cradle contacts, friction below the regularisation speed
+    (a viscous rate mu g / v_slip), the canopy bouncing on the riser, and the canopy
+    swinging about its confluence point under the steady pull q CA."""
     v, hold = scenario.vehicle, scenario.hold
     f = lambda x: np.asarray(x, dtype=float)    # batched concrete fields: take the worst case
-    omegas = [np.max(np.sqrt(2 * v.cradle_stations * f(hold.contact_stiffness_npm) / f(v.mass_kg)))]
+    omegas = [np.max(np.sqrt(2 * v.cradle_stations * f(hold.contact_stiffness_npm) / f(v.mass_kg))),
+              np.max(f(hold.side_friction_coefficient) * G0_MPS2 / f(hold.friction_slip_mps)),
+              np.max(f(hold.friction_coefficient) * G0_MPS2 / f(hold.friction_slip_mps))]
     if scenario.chute is not None and scenario.chute.model == ChuteModel.KIRCHHOFF:
         c, carrier = scenario.chute, scenario.carrier
         omegas.append(np.max(np.sqrt(f(riser_stiffness(c)) / f(c.mass_kg))))
@@ -97,6 +100,16 @@ def validate(scenario):
     if _all_concrete(v.nose_length_m, v.length_m) and float(v.nose_length_m) > 0.5 * float(v.length_m):
         raise ScenarioError(f"scenario.vehicle.nose_length_m = {float(v.nose_length_m)!r} is outside "
                             f"the allowed range (0, {0.5 * float(v.length_m):g}] (half the length)")
+    h = scenario.hold
+    if _all_concrete(v.lateral_offset_m, v.yaw_deg, v.length_m, v.diameter_m, h.width_m):
+        reach = float(v.length_m) * math.sin(math.radians(float(v.yaw_deg)))
+        lo = -0.5 * float(h.width_m) + 0.5 * float(v.diameter_m) - min(0.0, reach)
+        hi = 0.5 * float(h.width_m) - 0.5 * float(v.diameter_m) - max(0.0, reach)
+        if not lo <= float(v.lateral_offset_m) <= hi:
+            raise ScenarioError(
+                f"scenario.vehicle.lateral_offset_m = {float(v.lateral_offset_m)!r} is outside the allowed "
+                f"range [{lo:.3g}, {hi:.3g}] for yaw_deg = {float(v.yaw_deg)!r}: the vehicle would start "
+                f"inside a side wall of the {float(h.width_m):g} m hold")
     try:
         dt_max = stable_dt(scenario)
     except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):

@@ -9,7 +9,11 @@ state and in every parameter. Surfaces, in carrier axes (origin on the sill):
 - ceiling: plane z = ceiling height for x >= ceiling_aft_x, touched by the vehicle's skin;
 - side walls: planes y = +-width/2 along the floor, touched by the skin.
 Each surface contributes probes (point, normal pointing into the vehicle, penetration,
-extent gate); one contact law then acts on all probes at once. A surface's extent is a
+extent gate, rolling direction); one contact law then acts on all probes at once.
+Friction is anisotropic where the cradle rolls: its wheels roll along the vehicle's axis
+(rolling coefficient) and resist side slip (side coefficient); the skin slides on the
+ceiling and walls with the side coefficient. So a yawed vehicle rolls along its own axis
+and drifts sideways toward a wall, as a wheeled cradle does. A surface's extent is a
 smooth window of width 10 x the penetration smoothing length. Forces and moments are in
 carrier axes, moments about the vehicle's CG.
 """
@@ -18,7 +22,7 @@ from typing import NamedTuple
 import jax.numpy as jnp
 
 from ..rotation import dot, rotate
-from ..smooth import sigmoid, smooth_coulomb, smoothstep, soft_relu, window
+from ..smooth import sigmoid, smoothstep, soft_relu, window
 from . import vehicle_body
 
 
@@ -27,6 +31,7 @@ class Probes(NamedTuple):
     normals: jnp.ndarray      # (n, 3) unit normals, along the force on the vehicle
     penetration: jnp.ndarray  # (n,) positive = overlap
     gate: jnp.ndarray         # (n,) 0-1, the surface's extent
+    rolls: jnp.ndarray        # (n,) 1 = cradle wheel rolling along body x, 0 = sliding skin
 
 
 def _edge_width(hold):
@@ -52,7 +57,7 @@ def floor_probes(pos, rot, vehicle, hold):
     n = pts.shape[0]
     on_floor = window(pts[:, 0], 0.0, hold.floor_length_m + hold.ramp_length_m, _edge_width(hold))
     normals = jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0]), (n, 3))
-    return Probes(pts, normals, -pts[:, 2], on_floor)
+    return Probes(pts, normals, -pts[:, 2], on_floor, jnp.ones(n))
 
 
 def radius_guard(vehicle):
@@ -83,7 +88,7 @@ def sill_probes(pos, rot, vehicle, hold):
     w = _edge_width(hold)
     gate = (window(s, x_aft, x_fwd, w) * window(u, -0.5 * hold.width_m, 0.5 * hold.width_m, w)
             * sigmoid(2.0 * radius_guard(vehicle) - pen, w))
-    return Probes(sill_pt, jnp.broadcast_to(n, (2, 3)), pen, gate)
+    return Probes(sill_pt, jnp.broadcast_to(n, (2, 3)), pen, gate, jnp.ones(2))
 
 
 def _skin_extreme(pos, rot, vehicle, normals):
@@ -112,7 +117,8 @@ def skin_probes(pos, rot, vehicle, hold):
     gate = jnp.concatenate([under_ceiling[None], beside_walls], axis=0)
     pen = jnp.sum(pts * outward[:, None, :], axis=-1) - offsets[:, None]
     normals = jnp.broadcast_to(-outward[:, None, :], pts.shape)
-    return Probes(pts.reshape(-1, 3), normals.reshape(-1, 3), pen.reshape(-1), gate.reshape(-1))
+    return Probes(pts.reshape(-1, 3), normals.reshape(-1, 3), pen.reshape(-1), gate.reshape(-1),
+                  jnp.zeros(pen.size))
 
 
 def hold_contact(pos, rot, vel, omega_c, vehicle, hold):
@@ -125,9 +131,22 @@ def hold_contact(pos, rot, vel, omega_c, vehicle, hold):
     vn = jnp.sum(v_pt * p.normals, axis=-1)
     fn = normal_force(p.penetration, vn, hold) * p.gate
     v_t = v_pt - vn[:, None] * p.normals
-    forces = fn[:, None] * p.normals + smooth_coulomb(v_t, fn, hold.friction_coefficient,
-                                                     hold.friction_slip_mps)
+    forces = fn[:, None] * p.normals + friction(v_t, fn, rot[:, 0], p.rolls, hold)
     return jnp.sum(forces, axis=0), jnp.sum(jnp.cross(arm, forces), axis=0)
+
+
+def friction(v_t, fn, axis, rolls, hold):
+    """Regularised anisotropic Coulomb friction at each probe.
+
+    Slip along the vehicle's axis meets the rolling coefficient where a wheel rolls
+    (`rolls` = 1), slip across it the side coefficient; the two share one regularised
+    speed, so the force is continuous through zero slip.
+    """
+    along = jnp.sum(v_t * axis, axis=-1, keepdims=True) * axis
+    across = v_t - along
+    mu_along = rolls * hold.friction_coefficient + (1.0 - rolls) * hold.side_friction_coefficient
+    speed = jnp.sqrt(jnp.sum(v_t * v_t, axis=-1, keepdims=True) + hold.friction_slip_mps**2)
+    return -fn[:, None] * (mu_along[:, None] * along + hold.side_friction_coefficient * across) / speed
 
 
 def ceiling_gap(pos, rot, vehicle, hold):
