@@ -71,11 +71,14 @@ class Hold:
                                          "[est] rolling, along the cradle: 0.01-0.03 (REFERENCE.md)")
     side_friction_coefficient: float = _param(0.4, 0.0, 2.0,
                                               "[est] cradle wheels side-slipping; skin sliding on metal")
-    contact_stiffness_npm: float = _param(6.0e6, 1.0e4, 1.0e9,
-                                          "[est] per contact point: ~5 mm static deflection")
-    contact_damping_nspm: float = _param(6.0e4, 0.0, 1.0e8, "[est] per point, ~0.3 of critical")
-    contact_smoothing_m: float = _param(1.0e-3, 1.0e-5, 0.05, "[est] softplus width of penetration",
+    contact_stiffness_npm: float = _param(3.0e6, 1.0e4, 1.0e9,
+                                          "[est] per contact point: ~9 mm static deflection")
+    contact_damping_nspm: float = _param(5.0e4, 0.0, 1.0e8, "[est] per point, ~0.25 of critical")
+    contact_smoothing_m: float = _param(5.0e-3, 1.0e-5, 0.05, "[est] softplus width of penetration",
                                         lo_open=True)
+    edge_width_m: float = _param(0.25, 0.01, 2.0,
+                                 "[est] rounded sill and surface ends: support fades over ~0.5 m, "
+                                 "resolved by the 10 ms step (smooth metrics)", lo_open=True)
     friction_slip_mps: float = _param(0.1, 1.0e-4, 1.0,
                                       "[est] Coulomb regularisation speed (wheel side-slip creep)",
                                       lo_open=True)
@@ -98,7 +101,7 @@ class Vehicle:
     nose_length_m: float = _param(4.0, 0.1, 15.0, "[est] conical fairing, ~1.8 diameters")
     cradle_height_m: float = _param(0.4, 0.05, 2.0, "[est] cradle standoff under the body")
     cradle_aft_m: float = _param(0.5, 0.0, 30.0, "[est] cradle aft end, from the nozzle end")
-    cradle_fwd_m: float = _param(17.0, 0.5, 60.0, "[est] cradle forward end, from the nozzle end")
+    cradle_fwd_m: float = _param(15.0, 0.5, 60.0, "[est] cradle forward end, from the nozzle end")
     cradle_half_width_m: float = _param(0.8, 0.05, 3.0, "[est] rail half spacing")
     nozzle_to_sill_m: float = _param(6.1, 0.0, 60.0, "[est] nozzle at the ramp hinge at t = 0")
     lateral_offset_m: float = _param(0.0, -2.0, 2.0, "initial lateral offset (0 = symmetric case)")

@@ -14,7 +14,8 @@ Friction is anisotropic where the cradle rolls: its wheels roll along the vehicl
 (rolling coefficient) and resist side slip (side coefficient); the skin slides on the
 ceiling and walls with the side coefficient. So a yawed vehicle rolls along its own axis
 and drifts sideways toward a wall, as a wheeled cradle does. A surface's extent is a
-smooth window of width 10 x the penetration smoothing length. Forces and moments are in
+smooth window of width `hold.edge_width_m` (a rounded sill: support fades over the last
+decimetres of the ramp instead of within one time step). Forces and moments are in
 carrier axes, moments about the vehicle's CG.
 """
 from typing import NamedTuple
@@ -35,7 +36,7 @@ class Probes(NamedTuple):
 
 
 def _edge_width(hold):
-    return 10.0 * hold.contact_smoothing_m
+    return hold.edge_width_m
 
 
 def normal_force(penetration, separating_velocity, hold):
