@@ -2,7 +2,7 @@
 motion and wall contact.
 
 Two static configurations are compiled once each and shared through module fixtures:
-- "restrained": no air loads, no parachute, restraint on for 5 s, 1 s simulated (sim internals);
+- "restrained": no air loads, no parachute, restraint on for 5 s, 2.5 s simulated (sim internals);
 - "extraction": the default model with a 7 s span (single runs, yawed and offset runs).
 """
 import dataclasses
@@ -32,9 +32,9 @@ RESTRAINED = _with(_with(dataclasses.replace(al.default_scenario(), aero=None, c
 
 @jax.jit
 def _settle(scenario):
-    """Vehicle state after 1 s (100 RK4 steps of 10 ms) from the simulator's initial state."""
+    """Vehicle state after 2.5 s (250 RK4 steps of 10 ms) from the simulator's initial state."""
     state0 = initial_state(scenario)
-    _, samples, _ = integrate(state0, scenario, 10, 10, scenario.sim.dt_s)
+    _, samples, _ = integrate(state0, scenario, 25, 10, scenario.sim.dt_s)
     return state0.vehicle, jax.tree_util.tree_map(lambda x: x[-1], samples[0].vehicle)
 
 
@@ -52,8 +52,8 @@ def test_settled_floor_reaction_equals_normal_weight(settled):
     omega_c = rot @ vs.angular_velocity_radps
     f, m = contact.hold_contact(vs.position_m, rot, vs.velocity_mps, omega_c, v, hold)
     weight_normal = v.mass_kg * G0_MPS2 * np.cos(np.deg2rad(scenario.carrier.pitch_deg))
-    # the bounce on the cradle contacts (omega ~ 47 rad/s, ~0.3 critical) has decayed by
-    # ~e^-14 after 1 s: the vehicle is at rest and the reaction is static
+    # the bounce on the cradle contacts (omega ~ 33 rad/s, ~0.28 critical) has decayed by
+    # ~e^-23 after 2.5 s: the vehicle is at rest and the reaction is static
     assert float(jnp.linalg.norm(vs.velocity_mps)) < 1e-4
     assert float(jnp.linalg.norm(vs.angular_velocity_radps)) < 1e-5
     # friction lies in the floor plane and the restraint has no normal part, so the normal
@@ -209,11 +209,11 @@ def test_yawed_vehicle_rolls_into_the_wall_and_is_held_off(lateral_runs):
 
 @pytest.mark.parametrize("side", [1.0, -1.0], ids=["left", "right"])
 def test_wall_probes_push_vehicle_off_the_wall(side):
-    """Vehicle at rest pressed 2 cm into a side wall: each penetrating skin station pushes back
-    with k * penetration, summed here from the cone-cylinder geometry."""
+    """Vehicle at rest pressed into a side wall by 20 smoothing lengths: each penetrating skin
+    station pushes back with k * penetration, summed here from the cone-cylinder geometry."""
     s = al.default_scenario()
     v, hold = s.vehicle, s.hold
-    depth = 0.02
+    depth = 20.0 * hold.contact_smoothing_m
     r, half_width = 0.5 * v.diameter_m, 0.5 * hold.width_m
     y_cg = side * (half_width - r + depth)
     z_cg = r + v.cradle_height_m

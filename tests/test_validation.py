@@ -101,7 +101,8 @@ def test_dt_too_large_for_contact_stiffness():
 
 
 def test_stability_limit_without_chute_follows_contact_stiffness():
-    s = dataclasses.replace(default_scenario(), chute=None)
+    # a wide friction creep speed so that the contact mode, not friction, sets the limit
+    s = _replace(dataclasses.replace(default_scenario(), chute=None), "hold", friction_slip_mps=1.0)
     limit = stable_dt(s)
     assert validate(_replace(s, "sim", dt_s=0.5 * limit, output_interval_s=0.5 * limit)) is True
     stiffer = _replace(s, "hold", contact_stiffness_npm=4.0 * s.hold.contact_stiffness_npm)

@@ -13,9 +13,10 @@ extent gate, rolling direction); one contact law then acts on all probes at once
 Friction is anisotropic where the cradle rolls: its wheels roll along the vehicle's axis
 (rolling coefficient) and resist side slip (side coefficient); the skin slides on the
 ceiling and walls with the side coefficient. So a yawed vehicle rolls along its own axis
-and drifts sideways toward a wall, as a wheeled cradle does. A surface's extent is a
-smooth window of width `hold.edge_width_m` (a rounded sill: support fades over the last
-decimetres of the ramp instead of within one time step). Forces and moments are in
+and drifts sideways toward a wall, as a wheeled cradle does. A surface's extent along
+the hold is a smooth window of width `hold.edge_width_m` (a rounded sill: support fades
+over the last decimetres of the ramp instead of within one time step); across the hold
+(wall height, sill width) the windows are sharp, 10 x the penetration smoothing length. Forces and moments are in
 carrier axes, moments about the vehicle's CG.
 """
 from typing import NamedTuple
@@ -36,7 +37,13 @@ class Probes(NamedTuple):
 
 
 def _edge_width(hold):
+    """Where surfaces end along the hold (sill, ramp end, ceiling end): rounded, wide."""
     return hold.edge_width_m
+
+
+def _side_width(hold):
+    """Where surfaces end across the hold (wall height, floor width): sharp, 10 x smoothing."""
+    return 10.0 * hold.contact_smoothing_m
 
 
 def normal_force(penetration, separating_velocity, hold):
@@ -86,9 +93,9 @@ def sill_probes(pos, rot, vehicle, hold):
     rail_pt = a + s[:, None] * d[None, :]
     sill_pt = jnp.stack([jnp.zeros_like(u), u, jnp.zeros_like(u)], axis=-1)
     pen = -dot(rail_pt - sill_pt, n)
-    w = _edge_width(hold)
-    gate = (window(s, x_aft, x_fwd, w) * window(u, -0.5 * hold.width_m, 0.5 * hold.width_m, w)
-            * sigmoid(2.0 * radius_guard(vehicle) - pen, w))
+    w, ws = _edge_width(hold), _side_width(hold)
+    gate = (window(s, x_aft, x_fwd, w) * window(u, -0.5 * hold.width_m, 0.5 * hold.width_m, ws)
+            * sigmoid(2.0 * radius_guard(vehicle) - pen, ws))
     return Probes(sill_pt, jnp.broadcast_to(n, (2, 3)), pen, gate, jnp.ones(2))
 
 
@@ -110,11 +117,11 @@ def skin_probes(pos, rot, vehicle, hold):
     outward = jnp.array(_SKIN_NORMALS)
     offsets = jnp.stack([hold.ceiling_height_m, 0.5 * hold.width_m, 0.5 * hold.width_m])
     pts = _skin_extreme(pos, rot, vehicle, outward)            # (3, n, 3)
-    w = _edge_width(hold)
+    w, ws = _edge_width(hold), _side_width(hold)
     x_end = hold.floor_length_m + hold.ramp_length_m
     x, z = pts[..., 0], pts[..., 2]
     under_ceiling = window(x[0], hold.ceiling_aft_x_m, x_end, w)
-    beside_walls = window(x[1:], 0.0, x_end, w) * window(z[1:], 0.0, hold.ceiling_height_m, w)
+    beside_walls = window(x[1:], 0.0, x_end, w) * window(z[1:], 0.0, hold.ceiling_height_m, ws)
     gate = jnp.concatenate([under_ceiling[None], beside_walls], axis=0)
     pen = jnp.sum(pts * outward[:, None, :], axis=-1) - offsets[:, None]
     normals = jnp.broadcast_to(-outward[:, None, :], pts.shape)
