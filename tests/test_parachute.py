@@ -15,32 +15,10 @@ from airlaunch_jax.atmosphere import G0_MPS2, density
 from airlaunch_jax.physics import parachute, riser
 from airlaunch_jax.rotation import quat_derivative, quat_from_axis_angle, quat_to_matrix
 from airlaunch_jax.scenario import Chute
+from _rk4 import rk4_run
 
 RHO = float(density(10_000.0))
 CHUTE = Chute()
-
-
-def _rk4_run(rate, dt, n_steps):
-    """Jitted classic RK4 over a pytree state; returns the state after every step.
-    Built afresh for each use so that a patched model is traced anew."""
-    def add(y, k, h):
-        return jax.tree_util.tree_map(lambda a, b: a + h * b, y, k)
-
-    def step(carry, _):
-        y, t = carry
-        k1 = rate(y, t)
-        k2 = rate(add(y, k1, 0.5 * dt), t + 0.5 * dt)
-        k3 = rate(add(y, k2, 0.5 * dt), t + 0.5 * dt)
-        k4 = rate(add(y, k3, dt), t + dt)
-        y = jax.tree_util.tree_map(lambda a, b, c, d, e: a + dt / 6.0 * (b + 2 * c + 2 * d + e),
-                                   y, k1, k2, k3, k4)
-        return (y, t + dt), y
-
-    @jax.jit
-    def run(y0):
-        _, ys = jax.lax.scan(step, (y0, jnp.zeros(())), None, length=n_steps)
-        return ys
-    return run
 
 
 def _free_kirchhoff(chute, rho):
@@ -77,7 +55,7 @@ def _anisotropic_added_masses(chute, rho):
 def test_kirchhoff_invariants_without_loads(added, monkeypatch):
     if added == "anisotropic":
         monkeypatch.setattr(parachute, "added_masses", _anisotropic_added_masses)
-    qs, vs, ws = _rk4_run(_free_kirchhoff(CHUTE, RHO), DT, STEPS)((Q0, V0, W0))
+    qs, vs, ws = rk4_run(_free_kirchhoff(CHUTE, RHO), DT, STEPS)((Q0, V0, W0))
     energy, p_mag, p_dot_h, p, h = _invariants(CHUTE, RHO, vs, ws)
     e0, pm0, ph0, p0, h0 = _invariants(CHUTE, RHO, V0[None], W0[None])
     # T is the quadratic form of the docstring: (V.P + w.H) / 2
@@ -118,7 +96,7 @@ def test_equal_added_masses_give_no_munk_moment(monkeypatch):
     _, w_dot = parachute.kirchhoff_rates(CHUTE, V0, W0, jnp.zeros(3), jnp.zeros(3), RHO)
     _, w_dot_still = parachute.kirchhoff_rates(CHUTE, jnp.zeros(3), W0, jnp.zeros(3), jnp.zeros(3), RHO)
     np.testing.assert_allclose(w_dot, w_dot_still, rtol=1e-14, atol=1e-15)
-    qs, vs, _ = _rk4_run(_free_kirchhoff(CHUTE, RHO), DT, STEPS)((Q0, V0, W0))
+    qs, vs, _ = rk4_run(_free_kirchhoff(CHUTE, RHO), DT, STEPS)((Q0, V0, W0))
     v_air = jax.vmap(lambda q, v: quat_to_matrix(q) @ v)(qs, vs)
     # body components really turn, the parent-frame vector does not (RK4 drift << 1e-9)
     assert float(jnp.max(jnp.linalg.norm(vs - V0, axis=-1))) > 1.0
@@ -155,7 +133,7 @@ def _descent(chute, rho, q0, v0, dt, n):
         force = f_aero + rot.T @ (chute.mass_kg * g_world)
         v_dot, w_dot = parachute.kirchhoff_rates(chute, v, w, force, m_aero, rho)
         return quat_derivative(q, w), v_dot, w_dot
-    return _rk4_run(rate, dt, n)((q0, v0, jnp.zeros(3)))
+    return rk4_run(rate, dt, n)((q0, v0, jnp.zeros(3)))
 
 
 def test_vertical_descent_tanh_to_terminal_speed():

@@ -14,28 +14,7 @@ from airlaunch_jax.physics import frames, rigid_body, vehicle_body
 from airlaunch_jax.rotation import (quat_derivative, quat_from_axis_angle, quat_multiply,
                                     quat_normalize, quat_to_matrix)
 from airlaunch_jax.scenario import Carrier, Vehicle
-
-
-def _rk4_run(rate, dt, n_steps):
-    """Jitted classic RK4 over a pytree state; returns the state after every step."""
-    def add(y, k, h):
-        return jax.tree_util.tree_map(lambda a, b: a + h * b, y, k)
-
-    def step(carry, _):
-        y, t = carry
-        k1 = rate(y, t)
-        k2 = rate(add(y, k1, 0.5 * dt), t + 0.5 * dt)
-        k3 = rate(add(y, k2, 0.5 * dt), t + 0.5 * dt)
-        k4 = rate(add(y, k3, dt), t + dt)
-        y = jax.tree_util.tree_map(lambda a, b, c, d, e: a + dt / 6.0 * (b + 2 * c + 2 * d + e),
-                                   y, k1, k2, k3, k4)
-        return (y, t + dt), y
-
-    @jax.jit
-    def run(y0):
-        _, ys = jax.lax.scan(step, (y0, jnp.zeros(())), None, length=n_steps)
-        return ys
-    return run
+from _rk4 import rk4_run
 
 
 def _attitude_rates(inertia, moment_body=None):
@@ -61,7 +40,7 @@ DT, STEPS = 2.0e-3, 2000                          # 4 s
 @pytest.fixture(scope="module", params=["vehicle", "triaxial"])
 def torque_free(request):
     inertia = jnp.asarray(VEHICLE_INERTIA if request.param == "vehicle" else TRIAXIAL_INERTIA)
-    qs, ws = _rk4_run(_attitude_rates(inertia), DT, STEPS)((Q0, OMEGA0))
+    qs, ws = rk4_run(_attitude_rates(inertia), DT, STEPS)((Q0, OMEGA0))
     return inertia, qs, ws
 
 
@@ -101,7 +80,7 @@ def test_axisymmetric_precession_closed_form():
     """I_y = I_z: w_x stays constant and (w_y, w_z) turns at lam = (I_t - I_a) w_x / I_t."""
     ia, it = VEHICLE_INERTIA[0], VEHICLE_INERTIA[1]
     assert VEHICLE_INERTIA[1] == VEHICLE_INERTIA[2]
-    _, ws = _rk4_run(_attitude_rates(jnp.asarray(VEHICLE_INERTIA)), DT, STEPS)((Q0, OMEGA0))
+    _, ws = rk4_run(_attitude_rates(jnp.asarray(VEHICLE_INERTIA)), DT, STEPS)((Q0, OMEGA0))
     t = DT * np.arange(1, STEPS + 1)
     lam = (it - ia) * float(OMEGA0[0]) / it
     transverse = (float(OMEGA0[1]) + 1j * float(OMEGA0[2])) * np.exp(-1j * lam * t)
@@ -118,7 +97,7 @@ def test_spin_up_under_constant_axial_moment():
     moment = 500.0                                   # N m
     w0 = jnp.array([0.1, 0.0, 0.0])
     n = 1500
-    qs, ws = _rk4_run(_attitude_rates(inertia, jnp.array([moment, 0.0, 0.0])), DT, n)((Q0, w0))
+    qs, ws = rk4_run(_attitude_rates(inertia, jnp.array([moment, 0.0, 0.0])), DT, n)((Q0, w0))
     t = DT * n
     wx = 0.1 + moment * t / TRIAXIAL_INERTIA[0]
     phi = 0.1 * t + 0.5 * moment * t**2 / TRIAXIAL_INERTIA[0]
@@ -156,7 +135,7 @@ def test_free_fall_follows_parabola():
 
     x0, v0 = jnp.array([10.0, -0.5, 1.6]), jnp.array([-3.0, 0.4, 2.0])
     n = 1000
-    xs, vs, _, _ = _rk4_run(rate, DT, n)((x0, v0, Q0, OMEGA0))
+    xs, vs, _, _ = rk4_run(rate, DT, n)((x0, v0, Q0, OMEGA0))
     t = DT * np.arange(1, n + 1)[:, None]
     # the solution is a quadratic in t, which RK4 integrates exactly: rounding only
     np.testing.assert_allclose(xs, x0 + v0 * t + 0.5 * g * t**2, rtol=1e-12, atol=1e-10)
