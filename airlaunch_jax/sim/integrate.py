@@ -123,20 +123,20 @@ def integrate(state0, scenario, n_samples, steps_per_sample, dt):
     run0 = start_running(obs0)
 
     def one_step(carry, _):
-        state, run, i = carry
+        state, run, _, i = carry
         t = i * dt
         state = rk4_step(state, t, dt, initial_pos, scenario)
-        run = update_running(run, observe(state, initial_pos, scenario), (i + 1) * dt, state)
-        return (state, run, i + 1), None
+        obs = observe(state, initial_pos, scenario)
+        run = update_running(run, obs, (i + 1) * dt, state)
+        return (state, run, obs, i + 1), None
 
     def one_sample(carry, _):
         carry, _ = jax.lax.scan(one_step, carry, None, length=steps_per_sample)
-        state, run, i = carry
-        obs = observe(state, initial_pos, scenario)
+        state, run, obs, i = carry        # obs: already computed for this state by the last step
         _, tension = derivatives(state, i * dt, initial_pos, scenario)
         return carry, (state, obs, run.pitch_rad, tension)
 
-    carry0 = (state0, run0, jnp.zeros((), dtype=jnp.int32))
-    (state, run, _), samples = jax.lax.scan(one_sample, carry0, None, length=n_samples)
+    carry0 = (state0, run0, obs0, jnp.zeros((), dtype=jnp.int32))
+    (state, run, _, _), samples = jax.lax.scan(one_sample, carry0, None, length=n_samples)
     _, tension0 = derivatives(state0, 0.0, initial_pos, scenario)
     return run, samples, (state0, obs0, run0.pitch_rad, tension0)
