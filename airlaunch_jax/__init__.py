@@ -11,7 +11,9 @@ from .montecarlo import MonteCarloResult, SuccessCriteria, failure_drivers, mont
 from .optimise import Objective, OptimiseError, Optimum, loss, optimise
 from .scenario_toml import load_scenario, save_scenario
 from .sim.metrics import Metrics, metrics
-from .sim.trajectory import Trajectory, simulate
+from .sim.trajectory import Trajectory, for_flight, simulate
+from .sim.integrate import StepInfo, step
+from .sim.state import BodyState, State, initial_state
 from .validation import ScenarioError, validate
 from .physics.wake import wake_velocity
 from .physics.wake_field import FittedWake
@@ -19,7 +21,8 @@ from .wake_fit import (FitReport, WakeTable, WakeTableError, fit_wake, load_fitt
                        save_fitted_wake)
 
 __all__ = ["Aero", "Carrier", "Chute", "ChuteModel", "Hold", "Scenario", "Sim", "Turbulence", "Vehicle",
-           "default_scenario", "Metrics", "metrics", "Trajectory", "simulate", "ScenarioError",
+           "default_scenario", "Metrics", "metrics", "Trajectory", "simulate", "step", "StepInfo",
+           "State", "BodyState", "initial_state", "for_flight", "ScenarioError",
            "validate", "load_scenario", "save_scenario", "to_mjcf", "Dispersions", "DispersionError",
            "Normal", "TruncatedNormal", "Uniform", "Fixed", "load_dispersions", "default_dispersions",
            "monte_carlo", "MonteCarloResult", "SuccessCriteria", "failure_drivers",

@@ -316,11 +316,11 @@ def _cmd_optimise(args):
         from .sim.trajectory import run_to_end
 
         def cell(xy):
-            m = metrics_of_running(run_to_end(problem.design(xy), jax.random.key(0)))
+            m = metrics_of_running(run_to_end(problem.design(xy), jax.random.key(0), axis_name="cells"))
             return loss(m, problem.objective, scenario.carrier.altitude_m), m.ignition_pitch_deg
         X, Y = np.meshgrid(xs, ys, indexing="ij")
         pts = jnp.asarray(np.stack([X.ravel(), Y.ravel()], axis=1))
-        f = jax.jit(jax.vmap(cell))
+        f = jax.jit(jax.vmap(cell, axis_name="cells"))
         chunks = [f(pts[i:i + 256]) for i in range(0, pts.shape[0], 256)]
         L = np.concatenate([np.asarray(c[0]) for c in chunks]).reshape(X.shape)
         P = np.concatenate([np.asarray(c[1]) for c in chunks]).reshape(X.shape)

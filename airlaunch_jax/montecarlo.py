@@ -140,10 +140,14 @@ def sample_inputs(dispersions, seed, i, dtype=jnp.float32):
     return dispersions.sample(sample_key(seed, i), dtype)
 
 
-def run_sample(base, dispersions, values, key):
-    """Metrics of one sample: base scenario with `values` set, gusts from `key`."""
+BATCH_AXIS = "samples"   # the name of the vmap axis over samples (batch-wide contact gates)
+
+
+def run_sample(base, dispersions, values, key, axis_name=None):
+    """Metrics of one sample: base scenario with `values` set, gusts from `key`; axis_name: the
+    enclosing vmap axis, if any (`sim.integrate.step`)."""
     scenario = dispersions.apply(base, values)
-    return metrics_of_running(run_to_end(scenario, jax.random.fold_in(key, TURBULENCE_SALT)))
+    return metrics_of_running(run_to_end(scenario, jax.random.fold_in(key, TURBULENCE_SALT), axis_name=axis_name))
 
 
 _BATCH = {}
@@ -163,8 +167,8 @@ def _batch_fn(dispersions, block):
         def one(i, seed, base):
             key = sample_key(seed, i)
             values = dispersions.sample(key, _float_dtype())
-            return values, run_sample(base, dispersions, values, key)
-        vone = jax.vmap(one, in_axes=(0, None, None))
+            return values, run_sample(base, dispersions, values, key, BATCH_AXIS)
+        vone = jax.vmap(one, in_axes=(0, None, None), axis_name=BATCH_AXIS)
 
         def local(idx, seed, base, n_blocks):
             # a loop over blocks whose trip count XLA cannot see: it is never unrolled or
@@ -808,12 +812,12 @@ def failure_drivers(scenario, dispersions, result: MonteCarloResult, n_grad=128,
     def margin(x, key, fixed):
         values = dict(fixed)
         values.update({p: x[j] for j, p in enumerate(paths)})
-        return criteria.margin(run_sample(scenario, dispersions, values, key))
+        return criteria.margin(run_sample(scenario, dispersions, values, key, BATCH_AXIS))
 
     def grad_one(i, x, fixed):
         return jax.jacfwd(margin)(x, sample_key(result.seed, i), fixed)
 
-    g_fn = jax.jit(jax.vmap(grad_one, in_axes=(0, 0, None)))
+    g_fn = jax.jit(jax.vmap(grad_one, in_axes=(0, 0, None), axis_name=BATCH_AXIS))
     fixed = {p: jnp.asarray(d.value, _float_dtype()) for p, d in dispersions.fields.items()
              if isinstance(d, Fixed)}
     grads = []

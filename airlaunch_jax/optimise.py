@@ -227,9 +227,10 @@ class Problem:
                     j = self.paths.index(p)
                     v = x[j] + (v - centres[p])
                 s = set_path(s, p, v)
-            m = metrics_of_running(run_to_end(s, jax.random.fold_in(key, TURBULENCE_SALT), segments=self.segments))
+            m = metrics_of_running(run_to_end(s, jax.random.fold_in(key, TURBULENCE_SALT), segments=self.segments,
+                                              axis_name="samples"))
             return loss(m, self.objective, s.carrier.altitude_m), self.criteria.margin(m), m
-        losses, margins, ms = jax.vmap(one)(values, keys)
+        losses, margins, ms = jax.vmap(one, axis_name="samples")(values, keys)
         p_fail = jnp.mean(jax.nn.sigmoid(-margins / 0.05))
         over = ramp(p_fail - self.max_failure_probability, 0.01)
         total = jnp.mean(losses) + self.chance_weight * over

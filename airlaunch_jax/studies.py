@@ -311,7 +311,7 @@ def perturbation_spread(scenario, values):
     for s in cases:
         validate(s)           # concrete values are checked before they are batched
     batch = _stack(cases)
-    m = jax.jit(jax.vmap(lambda s: metrics(simulate(s))))(batch)
+    m = jax.jit(jax.vmap(lambda s: metrics(simulate(s, axis_name="batch")), axis_name="batch"))(batch)
     spread = {}
     for name in NAMES:
         xs = np.append(np.asarray(getattr(m, name), dtype=float), values[name])

@@ -32,6 +32,7 @@ carrier axes, moments about the vehicle's CG.
 """
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 
 from ..atmosphere import G0_MPS2
@@ -259,12 +260,117 @@ def skin_forces(pos, rot, vel, omega_c, vehicle, hold):
     return fn[:, None] * normals + sliding_friction(v_t, fn, hold), pts
 
 
-def hold_contact(pos, rot, vel, omega_c, vehicle, hold):
-    """Total contact force and moment (about the CG) of floor, sill, ceiling and walls."""
-    fc, pc = cradle_forces(pos, rot, vel, omega_c, vehicle, hold)
-    fs, ps = skin_forces(pos, rot, vel, omega_c, vehicle, hold)
-    forces, points = jnp.concatenate([fc, fs], axis=0), jnp.concatenate([pc, ps], axis=0)
+def _resultant(forces, points, pos):
     return jnp.sum(forces, axis=0), jnp.sum(jnp.cross(points - pos, forces), axis=0)
+
+
+def cradle_contact(pos, rot, vel, omega_c, vehicle, hold):
+    """Force and moment (about the CG) of floor and sill on the cradle's rails."""
+    f, p = cradle_forces(pos, rot, vel, omega_c, vehicle, hold)
+    return _resultant(f, p, pos)
+
+
+def skin_contact(pos, rot, vel, omega_c, vehicle, hold):
+    """Force and moment (about the CG) of ceiling and walls on the skin."""
+    f, p = skin_forces(pos, rot, vel, omega_c, vehicle, hold)
+    return _resultant(f, p, pos)
+
+
+def hold_contact(pos, rot, vel, omega_c, vehicle, hold, gate=None):
+    """Total contact force and moment (about the CG) of floor, sill, ceiling and walls.
+
+    gate: a `Gate` (from `contact_gate`) whose False parts are skipped (`lax.cond`): they are
+    exactly zero there, so the sum is the same; None evaluates both parts."""
+    args = (pos, rot, vel, omega_c, vehicle, hold)
+    if gate is None:
+        parts = [cradle_contact(*args), skin_contact(*args)]
+    else:
+        parts = [_skippable(gate.cradle, cradle_contact, args), _skippable(gate.skin, skin_contact, args)]
+    (f1, m1), (f2, m2) = parts
+    return f1 + f2, m1 + m2
+
+
+def _skippable(pred, fn, args):
+    """fn(*args) where pred holds, else zero force and moment: a Python bool decides when the
+    program is traced, an array at run time (`lax.cond`)."""
+    if pred is True or pred is False:
+        return fn(*args) if pred else (jnp.zeros_like(args[0]), jnp.zeros_like(args[0]))
+    return _cond_packed(pred, fn, args)
+
+
+def _cond_packed(pred, fn, args):
+    """fn(*args) where pred holds, else zero force and moment, as a `lax.cond`.
+
+    The arguments (arrays and the scenario's scalars, some forty leaves) travel as one packed
+    vector: XLA's CPU conditional with more than about twenty operands cost 5 us a call here
+    (jax 0.10), more than the contact itself; with one it costs nothing measurable."""
+    leaves, tree = jax.tree_util.tree_flatten(args)
+    leaves = [jnp.asarray(x) for x in leaves]
+    dtype = jnp.result_type(*leaves)
+    packed = jnp.concatenate([jnp.ravel(x).astype(dtype) for x in leaves])
+
+    def run(v):
+        out, at = [], 0
+        for x in leaves:
+            out.append(v[at:at + x.size].reshape(x.shape).astype(x.dtype))
+            at += x.size
+        return fn(*jax.tree_util.tree_unflatten(tree, out))
+    zero = lambda v: (jnp.zeros(3, dtype), jnp.zeros(3, dtype))
+    return jax.lax.cond(pred, run, zero, packed)
+
+
+# ------------------------------------------------------------------ which contacts can act
+
+class Gate(NamedTuple):
+    """Which contact groups may exert a force during the coming step (() bool each)."""
+    cradle: jnp.ndarray   # floor and sill on the rails
+    skin: jnp.ndarray     # ceiling and walls on the skin
+
+
+GATE_MARGIN_M = 0.05   # slack beyond the bound on the step's travel (m); any positive value is safe
+
+
+def reach(vehicle):
+    """Bound on the distance from the CG to any point that can touch the hold: body ends,
+    skin, rails and their skid tips (m)."""
+    x_aft, x_fwd, half_w, z_rail = vehicle_body.rail_ends(vehicle)
+    along = jnp.maximum(-vehicle_body.nozzle_x(vehicle), vehicle_body.nose_x(vehicle))
+    across = jnp.maximum(vehicle_body.radius(vehicle), jnp.sqrt(half_w ** 2 + z_rail ** 2))
+    return along + across + tip_length(vehicle.rail_tip_radius_m) + TIP_RISE_M
+
+
+def contact_gate(pos, rot, vel, omega_c, vehicle, hold, dt=0.0):
+    """Conservative test of which contact groups can be non-zero anywhere within `dt` of this
+    state (the states of an RK4 step's stages included).
+
+    Every contact force here is exactly zero while its penetration is <= 0 (see `penalty`) or
+    while its point lies beyond its surface's blend band; each test below bounds the deepest
+    penetration the group can reach, from a few points, by how far any point of the body can
+    travel in the step: 1.5 dt (|v| + |omega| r) with r = `reach`, plus GATE_MARGIN_M and the
+    blend widths. A False part may be skipped without changing the result. Tested against the
+    full contact at random states (tests/test_contact_gate.py)."""
+    s, ws = hold.contact_smoothing_m, _side_width(hold)
+    r_max = reach(vehicle)
+    w_norm = safe_norm(omega_c)
+    v_norm = safe_norm(vel)
+    travel = 1.5 * dt * (v_norm + w_norm * r_max) + GATE_MARGIN_M + ws + s
+    # skin: every skin point of station i lies within its radius of the station's centre
+    x, _, rad = vehicle_body.stations(vehicle)
+    c = pos + x[:, None] * rot[:, 0][None, :]
+    near_x = lambda x0: c[:, 0] + rad + travel > x0
+    ceiling = near_x(hold.ceiling_aft_x_m - ws) & (c[:, 2] + rad + travel > hold.ceiling_height_m)
+    walls = near_x(-ws) & (jnp.abs(c[:, 1]) + rad + travel > 0.5 * hold.width_m)
+    skin = jnp.any(ceiling | walls)
+    # floor: the loads act on the rails' straight bottoms, between their ends
+    r = rails(pos, rot, vehicle)
+    ends = jnp.concatenate([r.aft, r.aft + r.length * r.axis[None, :]], axis=0)
+    floor = (jnp.max(ends[:, 0]) + travel > 0.0) & (jnp.min(ends[:, 2]) - travel < 0.0)
+    # sill: its own penetration now; the skid tip's circle centre sits tip_radius further out
+    tip_r = vehicle.rail_tip_radius_m
+    pen = sill_support(r, hold, sill_drop(vehicle, hold), tip_r).penetration
+    travel_tip = 1.5 * dt * (v_norm + w_norm * (r_max + tip_r)) + GATE_MARGIN_M + ws + s + TIP_RISE_M
+    sill = jnp.max(pen) + travel_tip > 0.0
+    return Gate(floor | sill, skin)
 
 
 def sill_gap(pos, rot, vehicle, hold):

@@ -13,8 +13,10 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
+from ..physics import contact
+from ..physics.contact import Gate
 from ..rotation import quat_normalize
-from .dynamics import derivatives
+from .dynamics import derivatives, riser_tension, vehicle_frame
 from .observe import Observables, observe
 from .state import BodyState, State
 
@@ -29,13 +31,30 @@ _RK4_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 _RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 
-def rk4_step(state, t, dt, initial_pos, scenario, gusts=None):
-    """One RK4 step from t; `gusts` = (gust at t, gust at t + dt) in carrier axes or None,
-    linearly interpolated at the midpoint stages.
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class StepInfo:
+    """What one step saw besides the new state: from its first stage (the state at t)."""
+    tension_n: jax.Array       # riser tension at t
+    gate: Gate                 # contact groups evaluated in this step
+
+
+def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None):
+    """One RK4 step of the equations of motion from t to t + dt: (new state, `StepInfo`).
+
+    `gusts` = (gust at t, gust at t + dt) in carrier axes, or None for calm air, linearly
+    interpolated at the midpoint stages. `scenario` as the flight sees it (`for_flight`).
+
+    Contact: `contact.contact_gate` decides once, from the state at t, which contact groups can
+    act anywhere in the step; the others are skipped (they are exactly zero). Under `jax.vmap`
+    with `axis_name` naming the mapped axis, the decision is taken over the whole batch
+    (a group runs if any member needs it), so the skip remains a branch instead of a select
+    of both sides; a member's result is the same either way.
 
     The four stages run as a loop over one traced evaluation of the equations of motion
     (`lax.fori_loop` over the tableau), so the step's program holds the model once, not
-    four times: compilation is several times faster, the arithmetic the same."""
+    four times (twice in all: with and without contact); the tension comes from the first
+    stage. Under `jax.vmap` without `axis_name` both branches run for every member."""
     if gusts is None:
         z = jnp.zeros(3, dtype=state.vehicle.position_m.dtype)
         gusts = (z, z)
@@ -43,18 +62,34 @@ def rk4_step(state, t, dt, initial_pos, scenario, gusts=None):
     a = jnp.asarray(_RK4_A, dtype=g0.dtype)
     b = jnp.asarray(_RK4_B, dtype=g0.dtype)
     c = jnp.asarray(_RK4_C, dtype=g0.dtype)
+    vs = state.vehicle
+    rot, omega_c = vehicle_frame(vs)
+    gate = contact.contact_gate(vs.position_m, rot, vs.velocity_mps, omega_c, scenario.vehicle,
+                                scenario.hold, dt)
+    if axis_name is not None:
+        gate = Gate(*(jax.lax.pmax(g.astype(jnp.int32), axis_name) > 0 for g in gate))
 
-    def stage(i, carry):
-        acc, k_prev = carry
-        y = _axpy(a[i] * dt, k_prev, state)
-        g = g0 + c[i] * (g1 - g0)
-        k = derivatives(y, t + c[i] * dt, initial_pos, scenario, g)[0]
-        acc = jax.tree_util.tree_map(lambda s_, k_: s_ + b[i] * k_, acc, k)
-        return acc, k
-    zeros = jax.tree_util.tree_map(jnp.zeros_like, state)
-    incr, _ = jax.lax.fori_loop(0, 4, stage, (zeros, zeros))
+    def stages(gate_used):
+        def stage(i, carry):
+            acc, k_prev, tension = carry
+            y = _axpy(a[i] * dt, k_prev, state)
+            g = g0 + c[i] * (g1 - g0)
+            k, tension_i = derivatives(y, t + c[i] * dt, initial_pos, scenario, g, gate_used)
+            acc = jax.tree_util.tree_map(lambda s_, k_: s_ + b[i] * k_, acc, k)
+            return acc, k, jnp.where(i == 0, tension_i, tension)
+        zeros = jax.tree_util.tree_map(jnp.zeros_like, state)
+        incr, _, tension = jax.lax.fori_loop(0, 4, stage, (zeros, zeros, jnp.zeros((), g0.dtype)))
+        return incr, tension
+    # a step clear of the hold traces no contact at all; inside, each group has its own branch
+    incr, tension = jax.lax.cond(gate.cradle | gate.skin, lambda: stages(gate),
+                                 lambda: stages(Gate(False, False)))
     new = jax.tree_util.tree_map(lambda s_, d: s_ + dt * d, state, incr)
-    return _renormalise(new)
+    return _renormalise(new), StepInfo(tension, gate)
+
+
+def rk4_step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None):
+    """The new state of `step` alone."""
+    return step(state, t, dt, initial_pos, scenario, gusts, axis_name)[0]
 
 
 def _renormalise(state):
@@ -138,13 +173,20 @@ def update_running(r: Running, obs: Observables, t, state) -> Running:
         finite=finite)
 
 
-def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, remat=False):
-    """Run n_samples * steps_per_sample RK4 steps; return final running reductions,
-    the saved (state, observables, unwrapped pitch) samples at t = dt * k * i, i >= 1.
+def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, remat=False, save=True,
+              axis_name=None):
+    """Run n_samples * steps_per_sample RK4 steps; return the final running reductions, the
+    saved (state, observables, unwrapped pitch, tension) samples at t = dt * k * i, i >= 1,
+    and the same at t = 0 (both None with save=False: metrics only).
 
     `gusts`: atmospheric gusts in carrier axes at every step's start and end, shape
     (n_samples * steps_per_sample + 1, 3), or None for calm air. remat: checkpoint each
-    sample's scan (`jax.checkpoint`), so reverse mode recomputes its steps instead of storing them."""
+    sample's scan (`jax.checkpoint`), so reverse mode recomputes its steps instead of storing
+    them (n_samples ~ sqrt(steps) makes its memory grow as the square root of the steps).
+    axis_name: the name of an enclosing `vmap` axis, for batch-wide contact gates (`step`).
+
+    The equations of motion are traced once (inside `step`); the saved tension comes from the
+    riser alone (`riser_tension`)."""
     initial_pos = state0.vehicle.position_m
     obs0 = observe(state0, initial_pos, scenario)
     run0 = start_running(obs0)
@@ -156,19 +198,22 @@ def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, rem
     def one_step(carry, g):
         state, run, _, i = carry
         t = i * dt
-        state = rk4_step(state, t, dt, initial_pos, scenario, g)
+        state = rk4_step(state, t, dt, initial_pos, scenario, g, axis_name)
         obs = observe(state, initial_pos, scenario)
         run = update_running(run, obs, (i + 1) * dt, state)
         return (state, run, obs, i + 1), None
 
     def one_sample(carry, g):
         carry, _ = jax.lax.scan(one_step, carry, g, length=steps_per_sample)
+        if not save:
+            return carry, None
         state, run, obs, i = carry        # obs: already computed for this state by the last step
-        _, tension = derivatives(state, i * dt, initial_pos, scenario, g[1][-1])
-        return carry, (state, obs, run.pitch_rad, tension)
+        return carry, (state, obs, run.pitch_rad, riser_tension(state, i * dt, scenario, g[1][-1]))
 
     carry0 = (state0, run0, obs0, jnp.zeros((), dtype=jnp.int32))
     body = jax.checkpoint(one_sample) if remat else one_sample
     (state, run, _, _), samples = jax.lax.scan(body, carry0, (g_start, g_end), length=n_samples)
-    _, tension0 = derivatives(state0, 0.0, initial_pos, scenario, gusts[0])
+    if not save:
+        return run, None, None
+    tension0 = riser_tension(state0, 0.0, scenario, gusts[0])
     return run, samples, (state0, obs0, run0.pitch_rad, tension0)

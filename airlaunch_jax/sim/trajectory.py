@@ -55,7 +55,7 @@ def gust_table(scenario, key, n_steps):
     return unrotate(frames.carrier_to_world(scenario.carrier), g)
 
 
-def _for_flight(scenario):
+def for_flight(scenario):
     """The scenario as the step sees it: a fitted wake reduced once to the carrier's pitch."""
     if scenario.aero is None or scenario.aero.wake is None:
         return scenario
@@ -68,31 +68,44 @@ def default_key():
     return jax.random.key(0)
 
 
-def run_to_end(scenario, key, segments=None):
+def sqrt_segments(total):
+    """The divisor of `total` nearest its square root: the segment count of least
+    reverse-mode memory (a carry per segment plus one segment's steps)."""
+    divisors = [d for d in range(1, total + 1) if total % d == 0]
+    return min(divisors, key=lambda d: (abs(d - total ** 0.5), d))
+
+
+def run_to_end(scenario, key, segments=None, axis_name=None):
     """The running reductions of one extraction, no saved samples (the Monte Carlo path).
 
     segments: None runs one scan; an integer s (dividing the step count) runs s checkpointed
     scans, so that reverse-mode differentiation stores s carries and one segment's steps
-    instead of every step (s ~ sqrt(steps) minimises memory); the result is the same."""
+    instead of every step; "sqrt" takes the divisor nearest the square root of the step count
+    (least memory: it then grows as the square root of the steps). The result is the same.
+    axis_name: the name of the `vmap` axis this runs under, if any, for batch-wide contact
+    gates (`sim.integrate.step`)."""
     n, k = _grid(scenario.sim)
     dt = scenario.sim.dt_s
-    scenario = _for_flight(scenario)
+    scenario = for_flight(scenario)
     state0 = initial_state(scenario)
     total = n * k
+    if segments == "sqrt":
+        segments = sqrt_segments(total)
     outer = 1 if segments is None else int(segments)
     if total % outer:
         raise ValueError(f"segments = {segments}: must divide the {total} steps")
     run, _, _ = integrate(state0, scenario, outer, total // outer, dt, gust_table(scenario, key, total),
-                          remat=segments is not None)
+                          remat=segments is not None, save=False, axis_name=axis_name)
     return run
 
 
-def _simulate(scenario, key):
+def _simulate(scenario, key, axis_name=None):
     n, k = _grid(scenario.sim)
     dt = scenario.sim.dt_s
-    scenario = _for_flight(scenario)
+    scenario = for_flight(scenario)
     state0 = initial_state(scenario)
-    run, samples, first = integrate(state0, scenario, n, k, dt, gust_table(scenario, key, n * k))
+    run, samples, first = integrate(state0, scenario, n, k, dt, gust_table(scenario, key, n * k),
+                                    axis_name=axis_name)
     return trajectory_of(run, samples, first, scenario, k * dt)
 
 
@@ -117,14 +130,18 @@ def trajectory_of(run, samples, first, scenario, interval_s):
         running=run, finite=run.finite)
 
 
-_simulate_jit = jax.jit(_simulate)
+_simulate_jit = jax.jit(_simulate, static_argnums=2)
 
 
-def simulate(scenario, key=None) -> "Trajectory":
+def simulate(scenario, key=None, axis_name=None) -> "Trajectory":
     """Simulate one extraction. Concrete fields are validated first (errors name the field,
     its value and the allowed range); traced fields (under jit, vmap, grad) pass through.
 
     `key` (a `jax.random.key`) draws the turbulence realisation when
-    `scenario.turbulence.intensity_mps` > 0; None takes `default_key()`."""
+    `scenario.turbulence.intensity_mps` > 0; None takes `default_key()`.
+
+    axis_name: under `jax.vmap(..., axis_name=name)`, that name: each step then decides for
+    the whole batch whether contact needs evaluating, and a batch that has left the hold skips
+    it (without it a vmapped step evaluates both branches). The results are the same."""
     validate(scenario)
-    return _simulate_jit(scenario, default_key() if key is None else key)
+    return _simulate_jit(scenario, default_key() if key is None else key, axis_name)

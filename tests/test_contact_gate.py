@@ -1,0 +1,168 @@
+"""Skipping contact that cannot act: the gate's bound, and the results it must not change.
+
+`contact.contact_gate` says, from one state, which contact groups can exert a force anywhere
+within a step; `sim.integrate.step` skips the others. The gate is only a speed-up if every
+skipped group is exactly zero: checked here at random states and at states moved as far as
+a step can move them, and on whole flights against the ungated integrator (float64).
+"""
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import airlaunch_jax as al
+from airlaunch_jax.physics import contact
+from airlaunch_jax.rotation import quat_from_axis_angle, quat_multiply, quat_normalize, quat_to_matrix, rotate
+from airlaunch_jax.sim import integrate as integ
+from airlaunch_jax.sim.metrics import NAMES, metrics_of_running
+from airlaunch_jax.sim.state import initial_state
+from airlaunch_jax.sim.trajectory import run_to_end, sqrt_segments
+
+S = al.default_scenario()
+V, H = S.vehicle, S.hold
+
+
+def _random_states(n, seed):
+    """Vehicle states scattered over and around the hold: positions from 12 m aft of the sill
+    to the front of the hold and 6 m below the floor to 6 m above it, any attitude, speeds up
+    to 40 m/s and rates up to 2 rad/s."""
+    rng = np.random.default_rng(seed)
+    pos = np.stack([rng.uniform(-12, 30, n), rng.uniform(-4, 4, n), rng.uniform(-6, 6, n)], axis=1)
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    vel = rng.normal(size=(n, 3)) * 15.0
+    omega = rng.normal(size=(n, 3)) * 0.8
+    return pos, q, vel, omega
+
+
+def _groups(pos, q, vel, omega_b):
+    rot = quat_to_matrix(q)
+    w = rotate(rot, omega_b)
+    return (contact.cradle_contact(pos, rot, vel, w, V, H), contact.skin_contact(pos, rot, vel, w, V, H))
+
+
+@jax.jit
+def _gate_and_moved(pos, q, vel, omega_b, frac, dt):
+    """The gate at a state, and both groups' loads at the state moved rigidly by frac * dt
+    along its velocity and rotation (as far as a step can carry it for frac = 1)."""
+    rot = quat_to_matrix(q)
+    w = rotate(rot, omega_b)
+    gate = contact.contact_gate(pos, rot, vel, w, V, H, dt)
+    turn = jnp.linalg.norm(omega_b) * frac * dt
+    q2 = quat_normalize(quat_multiply(q, quat_from_axis_angle(omega_b / jnp.linalg.norm(omega_b), turn)))
+    return gate, _groups(pos + frac * dt * vel, q2, vel, omega_b)
+
+
+def test_a_closed_gate_means_exactly_zero_contact_over_the_step():
+    pos, q, vel, omega = _random_states(4000, 1)
+    frac = np.random.default_rng(2).uniform(0.0, 1.0, 4000)
+    gate, ((fc, mc), (fs, ms)) = jax.vmap(_gate_and_moved, in_axes=(0, 0, 0, 0, 0, None))(
+        pos, q, vel, omega, frac, S.sim.dt_s)
+    cradle, skin = np.asarray(gate.cradle), np.asarray(gate.skin)
+    # the test has teeth: some states of each kind are closed, some touch
+    assert 0.05 < cradle.mean() < 0.95 and 0.05 < skin.mean() < 0.95
+    c_loads = np.abs(np.concatenate([fc, mc], axis=1)).max(axis=1)
+    s_loads = np.abs(np.concatenate([fs, ms], axis=1)).max(axis=1)
+    assert np.all(c_loads[~cradle] == 0.0)
+    assert np.all(s_loads[~skin] == 0.0)
+    assert np.any(c_loads[cradle] > 0.0) and np.any(s_loads[skin] > 0.0)
+
+
+def test_gate_on_the_floor_and_off_far_behind():
+    state0 = initial_state(S)
+    vs = state0.vehicle
+    rot = quat_to_matrix(vs.quaternion)
+    g = contact.contact_gate(vs.position_m, rot, vs.velocity_mps, jnp.zeros(3), V, H, S.sim.dt_s)
+    assert bool(g.cradle)
+    assert not bool(g.skin)       # 1.5 m under the ceiling, 1.6 m from each wall at rest
+    far = vs.position_m + jnp.array([-60.0, 0.0, -40.0])
+    g = contact.contact_gate(far, rot, jnp.array([-20.0, 0.0, -20.0]), jnp.zeros(3), V, H, S.sim.dt_s)
+    assert not bool(g.cradle) and not bool(g.skin)
+
+
+def _run_ungated(scenario, monkeypatch):
+    """run_to_end with every contact group evaluated at every stage (the gate forced open)."""
+    monkeypatch.setattr(integ.contact, "contact_gate",
+                        lambda *a, **k: contact.Gate(jnp.array(True), jnp.array(True)))
+    return jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(scenario)
+
+
+@pytest.fixture(scope="module")
+def short():
+    """7 s of the default flight: the hold, the tip-off and the first second clear of it."""
+    return dataclasses.replace(S, sim=dataclasses.replace(S.sim, duration_s=7.0))
+
+
+def test_gated_flight_equals_the_ungated_one(short, monkeypatch):
+    gated = metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(short))
+    ungated = metrics_of_running(_run_ungated(short, monkeypatch))
+    for name in NAMES:
+        a, b = float(getattr(gated, name)), float(getattr(ungated, name))
+        if np.isnan(b):
+            assert np.isnan(a), name
+        else:
+            assert abs(a - b) <= 1e-9 * max(1.0, abs(b)), (name, a, b)
+
+
+def test_ceiling_strike_is_still_felt(monkeypatch):
+    """A vehicle thrown up at the ceiling: the skin group opens, and the flight equals the
+    ungated one (the ceiling and the gate both do their work)."""
+    s = dataclasses.replace(S, hold=dataclasses.replace(S.hold, ceiling_height_m=2.7),
+                            sim=dataclasses.replace(S.sim, duration_s=6.0))
+    run = jax.jit(lambda sc: run_to_end(sc, jax.random.key(0)))(s)
+    assert float(run.min_ceiling_clearance_m) < 0.0      # it does strike
+    ungated = _run_ungated(s, monkeypatch)
+    for name in ("exit_time_s", "max_pitch_rad", "min_ceiling_clearance_m", "separation_m"):
+        a, b = float(getattr(run, name)), float(getattr(ungated, name))
+        assert abs(a - b) <= 1e-9 * max(1.0, abs(b)), (name, a, b)
+
+
+def test_batch_wide_gate_under_vmap_matches_single_runs(short):
+    pitches = jnp.array([3.0, 5.0, 8.0])
+
+    def one(p, axis_name):
+        s = dataclasses.replace(short, carrier=dataclasses.replace(short.carrier, pitch_deg=p))
+        return run_to_end(s, jax.random.key(0), axis_name=axis_name).max_pitch_rad
+
+    named = jax.jit(jax.vmap(lambda p: one(p, "b"), axis_name="b"))(pitches)
+    plain = jax.jit(jax.vmap(lambda p: one(p, None)))(pitches)
+    single = [float(jax.jit(lambda p: one(p, None))(p)) for p in pitches]
+    np.testing.assert_allclose(np.asarray(named), single, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(np.asarray(plain), single, rtol=1e-12, atol=0.0)
+
+
+def test_step_is_public_and_its_tension_is_the_riser_tension():
+    from airlaunch_jax.sim.dynamics import derivatives, riser_tension
+    from airlaunch_jax.sim.trajectory import for_flight
+    s = for_flight(S)
+    x0 = initial_state(s)
+    ip = x0.vehicle.position_m
+    x1, info = jax.jit(lambda x: al.step(x, 0.0, s.sim.dt_s, ip, s))(x0)
+    x2, info2 = jax.jit(lambda x: al.step(x, s.sim.dt_s, s.sim.dt_s, ip, s))(x1)
+    assert float(info2.tension_n) == pytest.approx(float(riser_tension(x1, s.sim.dt_s, s)), rel=1e-12)
+    assert float(derivatives(x1, s.sim.dt_s, ip, s)[1]) == pytest.approx(float(info2.tension_n), rel=1e-12)
+    assert bool(info.gate.cradle)
+    # vmap over states and grad through a step
+    xs = jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), x0)
+    out, _ = jax.vmap(lambda x: al.step(x, 0.0, s.sim.dt_s, ip, s))(xs)
+    np.testing.assert_array_equal(np.asarray(out.vehicle.position_m[1]), np.asarray(x1.vehicle.position_m))
+    def x_after(vx):
+        v = x0.vehicle.velocity_mps.at[0].set(vx)
+        return al.step(dataclasses.replace(x0, vehicle=dataclasses.replace(x0.vehicle, velocity_mps=v)),
+                       0.0, s.sim.dt_s, ip, s)[0].vehicle.position_m[0]
+    g = float(jax.grad(x_after)(0.0))
+    h = 1e-6        # well inside the 0.01 m/s creep speed over which rolling friction bends
+    fd = (float(x_after(h)) - float(x_after(-h))) / (2 * h)
+    assert 0.0 < g < s.sim.dt_s                     # the damped restraint holds the cradle back
+    assert g == pytest.approx(fd, rel=1e-6)
+
+
+def test_square_root_checkpointing_gives_the_same_flight(short):
+    assert sqrt_segments(1200) == 30 and sqrt_segments(700) in (25, 28)
+    a = jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(short)
+    b = jax.jit(lambda s: run_to_end(s, jax.random.key(0), segments="sqrt"))(short)
+    np.testing.assert_allclose(float(b.max_pitch_rad), float(a.max_pitch_rad), rtol=1e-12)
+    with pytest.raises(ValueError, match="must divide"):
+        run_to_end(short, jax.random.key(0), segments=7 * 11 * 13)
