@@ -212,8 +212,11 @@ def _float_dtype():
 
 def default_block_size():
     """Samples one device computes at once: 64 on the CPU (its vector units are full long
-    before that); on an accelerator a tenth of its memory at ~1 MB per sample in flight (an
-    over-estimate of the scan's working set), between 256 and 8192."""
+    before that); on an accelerator a quarter of its memory at 200 kB per sample, between 256
+    and 131,072. (XLA's working set is 92 kB per sample in float32, measured with
+    `memory_analysis` on the CPU for blocks of 64 and 512; 200 kB leaves room for another
+    backend's fusion and for float64.) A GPU needs blocks of 1e5 to fill it: at 8,192 each
+    step's kernels are too small to hide their launch."""
     dev = jax.devices()[0]
     try:
         limit = (dev.memory_stats() or {}).get("bytes_limit")
@@ -221,7 +224,7 @@ def default_block_size():
         limit = None
     if dev.platform == "cpu" or not limit:
         return 64
-    return int(min(8192, max(256, 0.1 * limit / 1.0e6)))
+    return int(min(131072, max(256, 0.25 * limit / 2.0e5)))
 
 
 def default_chunk_size(block=None, n_devices=None):

@@ -85,12 +85,12 @@ def metrics_of(pitch_deg, drag_area_m2):
     s = aj.default_scenario()
     s = dataclasses.replace(s, carrier=dataclasses.replace(s.carrier, pitch_deg=pitch_deg),
                             chute=dataclasses.replace(s.chute, drag_area_m2=drag_area_m2))
-    return aj.metrics(aj.simulate(s))
+    return aj.metrics(aj.simulate(s, axis_name="batch"))
 
 
 def bench_batch(n, reps):
     pitch, ca = batch_scenarios(n)
-    f = jax.jit(jax.vmap(metrics_of))
+    f = jax.jit(jax.vmap(metrics_of, axis_name="batch"))
     t0 = time.perf_counter()
     jax.block_until_ready(f(pitch, ca))
     compile_s = time.perf_counter() - t0

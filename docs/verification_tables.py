@@ -35,7 +35,7 @@ def _row(cells):
 
 def _metrics_batch(cases):
     batch = jax.tree_util.tree_map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *cases)
-    m = jax.jit(jax.vmap(lambda s: aj.metrics(aj.simulate(s))))(batch)
+    m = jax.jit(jax.vmap(lambda s: aj.metrics(aj.simulate(s, axis_name="b")), axis_name="b"))(batch)
     return {n: np.asarray(getattr(m, n), float) for n in NAMES}
 
 

@@ -39,7 +39,7 @@ class StepInfo:
     gate: Gate                 # contact groups evaluated in this step
 
 
-def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None):
+def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contact_gate=None):
     """One RK4 step of the equations of motion from t to t + dt: (new state, `StepInfo`).
 
     `gusts` = (gust at t, gust at t + dt) in carrier axes, or None for calm air, linearly
@@ -49,7 +49,8 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None):
     act anywhere in the step; the others are skipped (they are exactly zero). Under `jax.vmap`
     with `axis_name` naming the mapped axis, the decision is taken over the whole batch
     (a group runs if any member needs it), so the skip remains a branch instead of a select
-    of both sides; a member's result is the same either way.
+    of both sides; a member's result is the same either way. `contact_gate`: a `Gate` to use
+    instead (Python bools fix the program: `Gate(True, True)` evaluates all contact).
 
     The four stages run as a loop over one traced evaluation of the equations of motion
     (`lax.fori_loop` over the tableau), so the step's program holds the model once, not
@@ -64,9 +65,12 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None):
     c = jnp.asarray(_RK4_C, dtype=g0.dtype)
     vs = state.vehicle
     rot, omega_c = vehicle_frame(vs)
-    gate = contact.contact_gate(vs.position_m, rot, vs.velocity_mps, omega_c, scenario.vehicle,
-                                scenario.hold, dt)
-    if axis_name is not None:
+    if contact_gate is not None:
+        gate = contact_gate
+    else:
+        gate = contact.contact_gate(vs.position_m, rot, vs.velocity_mps, omega_c, scenario.vehicle,
+                                    scenario.hold, dt)
+    if axis_name is not None and contact_gate is None:
         gate = Gate(*(jax.lax.pmax(g.astype(jnp.int32), axis_name) > 0 for g in gate))
 
     def stages(gate_used):
@@ -81,10 +85,13 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None):
         incr, _, tension = jax.lax.fori_loop(0, 4, stage, (zeros, zeros, jnp.zeros((), g0.dtype)))
         return incr, tension
     # a step clear of the hold traces no contact at all; inside, each group has its own branch
-    incr, tension = jax.lax.cond(gate.cradle | gate.skin, lambda: stages(gate),
-                                 lambda: stages(Gate(False, False)))
+    if all(isinstance(g, bool) for g in gate):
+        incr, tension = stages(gate)
+    else:
+        incr, tension = jax.lax.cond(gate.cradle | gate.skin, lambda: stages(gate),
+                                     lambda: stages(Gate(False, False)))
     new = jax.tree_util.tree_map(lambda s_, d: s_ + dt * d, state, incr)
-    return _renormalise(new), StepInfo(tension, gate)
+    return _renormalise(new), StepInfo(tension, Gate(*(jnp.asarray(g) for g in gate)))
 
 
 def rk4_step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None):
