@@ -117,6 +117,23 @@ def tolerance(name, reference):
     return REL_TOL * abs(reference)
 
 
+def compare(run, reference, labels):
+    """(worst error as a fraction of its tolerance, rows) over cases of {metric: value} dicts.
+    NaN in both passes (a metric that does not exist in either run); NaN in one fails."""
+    worst, rows = 0.0, []
+    for label, a, r in zip(labels, run, reference):
+        for n in NAMES:
+            tol = tolerance(n, r[n])
+            err = abs(a[n] - r[n])
+            if np.isnan(err):
+                frac = 0.0 if (np.isnan(a[n]) and np.isnan(r[n])) else np.inf
+            else:
+                frac = err / tol if tol > 0 else (0.0 if err == 0 else np.inf)
+            worst = max(worst, frac)
+            rows.append(dict(case=label, metric=n, value=a[n], reference=r[n], error=err, tolerance=tol))
+    return worst, rows
+
+
 def bench_accuracy(dtype):
     base = aj.default_scenario()
     cases = [("default", base), ("pitch 3", _case(base, pitch=3.0)), ("pitch 8", _case(base, pitch=8.0)),
@@ -129,17 +146,7 @@ def bench_accuracy(dtype):
             m = metrics_of_running(jax.jit(lambda sc: run_to_end(sc, jax.random.key(0)))(s))
             out.append({n: float(getattr(m, n)) for n in NAMES})
         return out
-    run, ref = at(1.0), at(1.0 / 8.0)
-    worst, rows = 0.0, []
-    for (label, _), a, r in zip(cases, run, ref):
-        for n in NAMES:
-            tol = tolerance(n, r[n])
-            err = abs(a[n] - r[n])
-            frac = err / tol if tol > 0 else (0.0 if err == 0 else np.inf)
-            if np.isnan(frac):
-                frac = 0.0 if (np.isnan(a[n]) and np.isnan(r[n])) else np.inf
-            worst = max(worst, frac)
-            rows.append(dict(case=label, metric=n, value=a[n], reference=r[n], error=err, tolerance=tol))
+    worst, rows = compare(run=at(1.0), reference=at(1.0 / 8.0), labels=[c[0] for c in cases])
     return _log(dict(what="accuracy", dtype=dtype, dt_s=base.sim.dt_s, reference_dt_s=base.sim.dt_s / 8,
                      worst_fraction_of_tolerance=round(worst, 3), passed=bool(worst <= 1.0), details=rows))
 
