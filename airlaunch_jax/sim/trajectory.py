@@ -99,13 +99,13 @@ def run_to_end(scenario, key, segments=None, axis_name=None):
     return run
 
 
-def _simulate(scenario, key, axis_name=None):
+def _simulate(scenario, key, axis_name=None, calm=False):
     n, k = _grid(scenario.sim)
     dt = scenario.sim.dt_s
     scenario = for_flight(scenario)
     state0 = initial_state(scenario)
-    run, samples, first = integrate(state0, scenario, n, k, dt, gust_table(scenario, key, n * k),
-                                    axis_name=axis_name)
+    gusts = None if calm else gust_table(scenario, key, n * k)   # calm: the table is exactly zero
+    run, samples, first = integrate(state0, scenario, n, k, dt, gusts, axis_name=axis_name)
     return trajectory_of(run, samples, first, scenario, k * dt)
 
 
@@ -130,7 +130,19 @@ def trajectory_of(run, samples, first, scenario, interval_s):
         running=run, finite=run.finite)
 
 
-_simulate_jit = jax.jit(_simulate, static_argnums=2)
+_simulate_jit = jax.jit(_simulate, static_argnums=(2, 3))
+
+
+def _calm(scenario):
+    """True where the turbulence intensity is a concrete zero: the program then leaves out the
+    gust generator (a tenth of its compilation), whose output would be exactly zero."""
+    x = scenario.turbulence.intensity_mps
+    if isinstance(x, jax.core.Tracer):
+        return False
+    try:
+        return float(x) == 0.0
+    except TypeError:         # an array of several values (a batch of scenarios)
+        return False
 
 
 def simulate(scenario, key=None, axis_name=None) -> "Trajectory":
@@ -144,4 +156,4 @@ def simulate(scenario, key=None, axis_name=None) -> "Trajectory":
     the whole batch whether contact needs evaluating, and a batch that has left the hold skips
     it (without it a vmapped step evaluates both branches). The results are the same."""
     validate(scenario)
-    return _simulate_jit(scenario, default_key() if key is None else key, axis_name)
+    return _simulate_jit(scenario, default_key() if key is None else key, axis_name, _calm(scenario))
