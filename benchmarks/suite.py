@@ -156,8 +156,9 @@ def bench_accuracy(dtype):
 def bench_single(dtype, reps):
     s = aj.default_scenario()
     key = jax.random.key(0)
-    from airlaunch_jax.sim.trajectory import _simulate
-    c, compile_s = _compiled(_simulate, s, key)
+    from airlaunch_jax.sim.trajectory import _calm, _simulate
+    calm = _calm(s)         # as `simulate` compiles it: calm air without the gust generator
+    c, compile_s = _compiled(lambda sc, k: _simulate(sc, k, None, calm), s, key)
     run_s = _time(lambda: c(s, key), reps)
     return _log(dict(what="single", dtype=dtype, compile_s=round(compile_s, 3), run_ms=round(1e3 * run_s, 2),
                      steps=_steps(s), steps_per_s=round(_steps(s) / run_s)))
