@@ -43,9 +43,9 @@ from airlaunch_jax.sim.dynamics import derivatives
 from airlaunch_jax.sim.integrate import step
 from airlaunch_jax.sim.metrics import NAMES, metrics_of_running
 from airlaunch_jax.sim.state import initial_state
-from airlaunch_jax.sim.trajectory import for_flight, run_to_end, simulate
+from airlaunch_jax.sim.trajectory import for_flight, run_to_end
 
-from .bench_simulate import machine
+from .bench_simulate import _median_time as _time, machine
 
 # FP32 (non-tensor) peak of the cards this may run on, from the makers' data sheets (TFLOP/s)
 FP32_PEAK_TFLOPS = {"H100": 66.9, "H200": 66.9, "A100": 19.5}
@@ -62,15 +62,6 @@ ABS_TOL = {"ignition_pitch_rate_dps": 0.28,  # 1 % of the default's 28 deg/s pea
 def _log(row):
     print(json.dumps(row), flush=True)
     return row
-
-
-def _time(fn, reps):
-    ts = []
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts))
 
 
 def _compiled(fn, *args):
