@@ -59,8 +59,14 @@ ABS_TOL = {"ignition_pitch_rate_dps": 0.28,  # 1 % of the default's 28 deg/s pea
            "min_ceiling_clearance_m": 0.013}  # 1 % of the default's 1.3 m
 
 
+_ROWS_FILE = []     # DIR/rows.jsonl once --out is given: every row is kept as it is measured
+
+
 def _log(row):
     print(json.dumps(row), flush=True)
+    for path in _ROWS_FILE:
+        with open(path, "a") as f:
+            f.write(json.dumps(row, default=float) + "\n")
     return row
 
 
@@ -372,6 +378,9 @@ def main(argv=None):
     ap.add_argument("--probe", default=None, help="folder holding the baseline naive_probe.py")
     ap.add_argument("--probe-sizes", type=int, nargs="*", default=[1000, 10000])
     args = ap.parse_args(argv)
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+        _ROWS_FILE[:] = [os.path.join(args.out, "rows.jsonl")]
     dev = jax.devices()[0]
     info = dict(machine(), device=str(getattr(dev, "device_kind", dev.platform)))
     _log(dict(machine=info))
