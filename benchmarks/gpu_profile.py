@@ -27,6 +27,7 @@ import jax.numpy as jnp
 
 import airlaunch_jax as aj
 from airlaunch_jax import montecarlo as mc
+from airlaunch_jax.sim import integrate
 
 from . import hlo_stats
 from .bench_simulate import machine
@@ -95,11 +96,14 @@ def main(argv=None):
     ap.add_argument("--label", default="", help="name of this variant (e.g. its XLA_FLAGS)")
     a = ap.parse_args(argv)
     os.makedirs(a.out, exist_ok=True)
+    tag = "".join(ch if ch.isalnum() else "-" for ch in a.label)
+    tag = f"_{tag}" if tag else ""
     s = aj.default_scenario()
     steps = int(round(s.sim.duration_s / s.sim.dt_s))
     dev = jax.devices()[0]
     _row(a.out, dict(machine=dict(machine(), device=str(getattr(dev, "device_kind", dev.platform))),
-                     label=a.label, xla_flags=os.environ.get("XLA_FLAGS", "")))
+                     label=a.label, xla_flags=os.environ.get("XLA_FLAGS", ""),
+                     stages=integrate.STAGES, step_unroll=integrate.STEP_UNROLL))
     for block in sorted(set(a.blocks + [b for b in (a.hlo, a.trace) if b])):
         try:
             c, args, comp = compiled_block(block)
@@ -115,12 +119,12 @@ def main(argv=None):
                          temp_bytes_per_sample=None if temp is None else round(temp / block)))
         if block == a.hlo:
             text = c.as_text()
-            with gzip.open(os.path.join(a.out, f"block_{block}.hlo.txt.gz"), "wt") as f:
+            with gzip.open(os.path.join(a.out, f"block{tag}_{block}.hlo.txt.gz"), "wt") as f:
                 f.write(text)
-            with open(os.path.join(a.out, f"hlo_{block}.md"), "w") as f:
+            with open(os.path.join(a.out, f"hlo{tag}_{block}.md"), "w") as f:
                 f.write(hlo_stats.report(text) + "\n")
         if block == a.trace:
-            tdir = os.path.join(a.out, f"trace_{block}")
+            tdir = os.path.join(a.out, f"trace{tag}_{block}")
             try:
                 with jax.profiler.trace(tdir, create_perfetto_trace=True):
                     jax.block_until_ready(c(*args))
@@ -128,7 +132,7 @@ def main(argv=None):
             except Exception as e:           # no profiler on this machine, or a trace this parser does not know
                 summary, rows = dict(error=repr(e)[:300]), []
             _row(a.out, dict(what="trace", label=a.label, block=block, **summary))
-            with open(os.path.join(a.out, f"kernels_{block}.json"), "w") as f:
+            with open(os.path.join(a.out, f"kernels{tag}_{block}.json"), "w") as f:
                 json.dump(dict(summary=summary, kernels=rows), f, indent=1)
             shutil.rmtree(tdir, ignore_errors=True)     # the table above is what is kept
 

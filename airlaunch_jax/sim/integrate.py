@@ -8,6 +8,7 @@ The running reductions see every step: crossing times are located by linear inte
 inside the step where a signal changes sign, so they vary continuously with the parameters
 (differentiable almost everywhere).
 """
+import os
 from dataclasses import dataclass
 
 import jax
@@ -31,6 +32,30 @@ _RK4_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 _RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 
+# How the four stages are compiled: "loop" (one traced evaluation in `lax.fori_loop`, the
+# smallest program and the fastest compile), "unrolled" (four evaluations in line, which lets
+# an accelerator's compiler fuse across the stages and drops the loop's carry copies) or
+# "auto": unrolled where the default backend is not the CPU. Read once, from the environment
+# (AIRLAUNCH_STAGES); `step(..., unroll_stages=)` overrides it. The results agree to rounding.
+STAGES = os.environ.get("AIRLAUNCH_STAGES", "auto")
+if STAGES not in ("auto", "loop", "unrolled"):
+    raise ValueError(f"AIRLAUNCH_STAGES = {STAGES!r}: allowed 'auto', 'loop' or 'unrolled'")
+
+
+# Steps written in line per iteration of the step loop (`lax.scan(unroll=)`); 1 by default.
+STEP_UNROLL = int(os.environ.get("AIRLAUNCH_STEP_UNROLL", "1"))
+if STEP_UNROLL < 1:
+    raise ValueError(f"AIRLAUNCH_STEP_UNROLL = {STEP_UNROLL}: allowed 1 or more")
+
+
+def _unrolled(unroll_stages):
+    if unroll_stages is not None:
+        return bool(unroll_stages)
+    if STAGES == "auto":
+        return jax.default_backend() != "cpu"
+    return STAGES == "unrolled"
+
+
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class StepInfo:
@@ -39,7 +64,8 @@ class StepInfo:
     gate: Gate                 # contact groups evaluated in this step
 
 
-def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contact_gate=None):
+def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contact_gate=None,
+         unroll_stages=None):
     """One RK4 step of the equations of motion from t to t + dt: (new state, `StepInfo`).
 
     `gusts` = (gust at t, gust at t + dt) in carrier axes, or None for calm air, linearly
@@ -55,7 +81,8 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contac
     The four stages run as a loop over one traced evaluation of the equations of motion
     (`lax.fori_loop` over the tableau), so the step's program holds the model once, not
     four times (twice in all: with and without contact); the tension comes from the first
-    stage. Under `jax.vmap` without `axis_name` both branches run for every member."""
+    stage. `unroll_stages` (a Python bool; None: `STAGES`) writes the four in line instead.
+    Under `jax.vmap` without `axis_name` both branches run for every member."""
     if gusts is None:
         z = jnp.zeros(3, dtype=state.vehicle.position_m.dtype)
         gusts = (z, z)
@@ -82,7 +109,8 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contac
             acc = jax.tree_util.tree_map(lambda s_, k_: s_ + b[i] * k_, acc, k)
             return acc, k, jnp.where(i == 0, tension_i, tension)
         zeros = jax.tree_util.tree_map(jnp.zeros_like, state)
-        incr, _, tension = jax.lax.fori_loop(0, 4, stage, (zeros, zeros, jnp.zeros((), g0.dtype)))
+        incr, _, tension = jax.lax.fori_loop(0, 4, stage, (zeros, zeros, jnp.zeros((), g0.dtype)),
+                                             unroll=_unrolled(unroll_stages))
         return incr, tension
     # a step clear of the hold traces no contact at all; inside, each group has its own branch
     if all(isinstance(g, bool) for g in gate):
@@ -211,7 +239,7 @@ def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, rem
         return (state, run, obs, i + 1), None
 
     def one_sample(carry, g):
-        carry, _ = jax.lax.scan(one_step, carry, g, length=steps_per_sample)
+        carry, _ = jax.lax.scan(one_step, carry, g, length=steps_per_sample, unroll=STEP_UNROLL)
         if not save:
             return carry, None
         state, run, obs, i = carry        # obs: already computed for this state by the last step
