@@ -143,11 +143,18 @@ def sample_inputs(dispersions, seed, i, dtype=jnp.float32):
 BATCH_AXIS = "samples"   # the name of the vmap axis over samples (batch-wide contact gates)
 
 
-def run_sample(base, dispersions, values, key, axis_name=None):
+# The Monte Carlo program writes the four RK4 stages in line on every backend: on the CPU it
+# compiles in about 1.5x the time of the stage loop and runs about 1.4x faster (block of 64,
+# `benchmarks.gpu_profile`), which a run of more than one chunk repays.
+MC_UNROLL_STAGES = True
+
+
+def run_sample(base, dispersions, values, key, axis_name=None, unroll_stages=MC_UNROLL_STAGES):
     """Metrics of one sample: base scenario with `values` set, gusts from `key`; axis_name: the
-    enclosing vmap axis, if any (`sim.integrate.step`)."""
+    enclosing vmap axis, if any, and unroll_stages as in `sim.integrate.step`."""
     scenario = dispersions.apply(base, values)
-    return metrics_of_running(run_to_end(scenario, jax.random.fold_in(key, TURBULENCE_SALT), axis_name=axis_name))
+    return metrics_of_running(run_to_end(scenario, jax.random.fold_in(key, TURBULENCE_SALT), axis_name=axis_name,
+                                         unroll_stages=unroll_stages))
 
 
 _BATCH = {}
@@ -815,7 +822,8 @@ def failure_drivers(scenario, dispersions, result: MonteCarloResult, n_grad=128,
     def margin(x, key, fixed):
         values = dict(fixed)
         values.update({p: x[j] for j, p in enumerate(paths)})
-        return criteria.margin(run_sample(scenario, dispersions, values, key, BATCH_AXIS))
+        # the stage loop on the CPU: differentiated, the unrolled stages compile too slowly
+        return criteria.margin(run_sample(scenario, dispersions, values, key, BATCH_AXIS, unroll_stages=None))
 
     def grad_one(i, x, fixed):
         return jax.jacfwd(margin)(x, sample_key(result.seed, i), fixed)

@@ -122,9 +122,9 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contac
     return _renormalise(new), StepInfo(tension, Gate(*(jnp.asarray(g) for g in gate)))
 
 
-def rk4_step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None):
+def rk4_step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, unroll_stages=None):
     """The new state of `step` alone."""
-    return step(state, t, dt, initial_pos, scenario, gusts, axis_name)[0]
+    return step(state, t, dt, initial_pos, scenario, gusts, axis_name, unroll_stages=unroll_stages)[0]
 
 
 def _renormalise(state):
@@ -209,7 +209,7 @@ def update_running(r: Running, obs: Observables, t, state) -> Running:
 
 
 def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, remat=False, save=True,
-              axis_name=None):
+              axis_name=None, unroll_stages=None):
     """Run n_samples * steps_per_sample RK4 steps; return the final running reductions, the
     saved (state, observables, unwrapped pitch, tension) samples at t = dt * k * i, i >= 1,
     and the same at t = 0 (both None with save=False: metrics only).
@@ -219,6 +219,7 @@ def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, rem
     sample's scan (`jax.checkpoint`), so reverse mode recomputes its steps instead of storing
     them (n_samples ~ sqrt(steps) makes its memory grow as the square root of the steps).
     axis_name: the name of an enclosing `vmap` axis, for batch-wide contact gates (`step`).
+    unroll_stages: as in `step`.
 
     The equations of motion are traced once (inside `step`); the saved tension comes from the
     riser alone (`riser_tension`)."""
@@ -233,7 +234,7 @@ def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, rem
     def one_step(carry, g):
         state, run, _, i = carry
         t = i * dt
-        state = rk4_step(state, t, dt, initial_pos, scenario, g, axis_name)
+        state = rk4_step(state, t, dt, initial_pos, scenario, g, axis_name, unroll_stages)
         obs = observe(state, initial_pos, scenario)
         run = update_running(run, obs, (i + 1) * dt, state)
         return (state, run, obs, i + 1), None

@@ -75,7 +75,7 @@ def sqrt_segments(total):
     return min(divisors, key=lambda d: (abs(d - total ** 0.5), d))
 
 
-def run_to_end(scenario, key, segments=None, axis_name=None):
+def run_to_end(scenario, key, segments=None, axis_name=None, unroll_stages=None):
     """The running reductions of one extraction, no saved samples (the Monte Carlo path).
 
     segments: None runs one scan; an integer s (dividing the step count) runs s checkpointed
@@ -83,7 +83,8 @@ def run_to_end(scenario, key, segments=None, axis_name=None):
     instead of every step; "sqrt" takes the divisor nearest the square root of the step count
     (least memory: it then grows as the square root of the steps). The result is the same.
     axis_name: the name of the `vmap` axis this runs under, if any, for batch-wide contact
-    gates (`sim.integrate.step`)."""
+    gates (`sim.integrate.step`). unroll_stages: as in `sim.integrate.step` (None: its
+    default for the backend)."""
     n, k = _grid(scenario.sim)
     dt = scenario.sim.dt_s
     scenario = for_flight(scenario)
@@ -95,7 +96,8 @@ def run_to_end(scenario, key, segments=None, axis_name=None):
     if total % outer:
         raise ValueError(f"segments = {segments}: must divide the {total} steps")
     run, _, _ = integrate(state0, scenario, outer, total // outer, dt, gust_table(scenario, key, total),
-                          remat=segments is not None, save=False, axis_name=axis_name)
+                          remat=segments is not None, save=False, axis_name=axis_name,
+                          unroll_stages=unroll_stages)
     return run
 
 
