@@ -94,7 +94,11 @@ def main(argv=None):
     ap.add_argument("--hlo", type=int, default=None, help="block whose HLO and kernel table to write")
     ap.add_argument("--trace", type=int, default=None, help="block to run under the profiler")
     ap.add_argument("--label", default="", help="name of this variant (e.g. its XLA_FLAGS)")
+    ap.add_argument("--stages", choices=["loop", "unrolled"], default=None,
+                    help="the RK4 stages as a loop or in line (default: the Monte Carlo's own choice)")
     a = ap.parse_args(argv)
+    if a.stages is not None:
+        mc.MC_UNROLL_STAGES = a.stages == "unrolled"
     os.makedirs(a.out, exist_ok=True)
     tag = "".join(ch if ch.isalnum() else "-" for ch in a.label)
     tag = f"_{tag}" if tag else ""
@@ -103,7 +107,7 @@ def main(argv=None):
     dev = jax.devices()[0]
     _row(a.out, dict(machine=dict(machine(), device=str(getattr(dev, "device_kind", dev.platform))),
                      label=a.label, xla_flags=os.environ.get("XLA_FLAGS", ""),
-                     stages=integrate.STAGES, step_unroll=integrate.STEP_UNROLL))
+                     stages_unrolled=mc.MC_UNROLL_STAGES, step_unroll=integrate.STEP_UNROLL))
     for block in sorted(set(a.blocks + [b for b in (a.hlo, a.trace) if b])):
         try:
             c, args, comp = compiled_block(block)
