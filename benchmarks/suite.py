@@ -377,6 +377,10 @@ def main(argv=None):
     ap.add_argument("--mjx-span", type=float, default=2.0, help="seconds simulated in the MJX rows")
     ap.add_argument("--probe", default=None, help="folder holding the baseline naive_probe.py")
     ap.add_argument("--probe-sizes", type=int, nargs="*", default=[1000, 10000])
+    ap.add_argument("--skip", nargs="*", default=[], choices=["single", "flops"],
+                    help="sections to leave out (e.g. in a second run on the same machine)")
+    ap.add_argument("--project-rate", type=float, default=None,
+                    help="the project's simulated s/s at the MJX batch, from an earlier run (with --sizes none)")
     args = ap.parse_args(argv)
     if args.out:
         os.makedirs(args.out, exist_ok=True)
@@ -389,25 +393,29 @@ def main(argv=None):
         jax.config.update("jax_enable_x64", dtype == "float64")
         if not args.no_accuracy:
             rows.append(bench_accuracy(dtype))
-        rows.append(bench_single(dtype, args.reps))
-        fl = bench_flops(dtype)
-        rows.append(fl)
+        if "single" not in args.skip:
+            rows.append(bench_single(dtype, args.reps))
+        fl = None if "flops" in args.skip else bench_flops(dtype)
+        if fl is not None:
+            rows.append(fl)
         card, peak = fp32_peak()
         default_block = mc.default_block_size()
         runs = sorted({(n, min(n, b)) for n in args.sizes for b in (args.blocks or [default_block])})
         for n, block in runs:
             r = bench_batch(n, dtype, block=block, reps=1 if n >= 100000 else 3)
+            rows.append(r)
+            if fl is None:
+                continue
             tflops = r["sample_steps_per_s"] * fl["flops_per_step_mean"] / 1e12
             r["achieved_tflops"] = round(tflops, 3)
             if peak and dtype == "float32":
                 r["note"] = f"{100 * tflops / peak:.1f} % of the {card}'s {peak} TFLOP/s FP32 peak"
-            rows.append(r)
         if not args.no_gradients:
             rows += bench_gradients(dtype, max(1, args.reps // 2))
         if args.robust:
             rows.append(bench_robust(args.robust, dtype, 3))
     jax.config.update("jax_enable_x64", False)
-    project_rate = None
+    project_rate = args.project_rate
     for r in rows:
         if r["what"].startswith("batch") and r.get("dtype") == "float32":
             rate = r["extractions_per_s"] * aj.default_scenario().sim.duration_s
