@@ -341,7 +341,7 @@ def _cmd_wake_cfd(args):
     from .cfd import OpenFOAMError, run_wake_cfd
     from .cfd.geometry import GeometryError
 
-    mesh = "fine" if args.fine else "coarse" if args.coarse else "production"
+    mesh = "fine" if args.fine else "finest" if args.finest else "coarse" if args.coarse else "production"
     try:
         path = run_wake_cfd(args.out, angles_deg=args.angles, mesh=mesh, n_procs=args.np,
                             n_iter=args.iterations, n_iter_from_neighbour=max(1, args.iterations // 2),
@@ -451,6 +451,7 @@ def _parser():
                     help="carrier pitch angles, deg (default 2 3 5 6.5 8)")
     size = wk.add_mutually_exclusive_group()
     size.add_argument("--fine", action="store_true", help="1.5x finer mesh in every direction")
+    size.add_argument("--finest", action="store_true", help="2.25x finer mesh in every direction (the fine mesh's check)")
     size.add_argument("--coarse", action="store_true", help="1.5x coarser mesh (the convergence check)")
     wk.add_argument("--np", type=int, default=2, help="MPI processes (default 2)")
     wk.add_argument("--iterations", type=int, default=300,

@@ -159,6 +159,17 @@ def test_step_is_public_and_its_tension_is_the_riser_tension():
     assert g == pytest.approx(fd, rel=1e-6)
 
 
+def test_unrolled_stages_give_the_same_flight(short):
+    """The four RK4 stages written in line (the Monte Carlo's and an accelerator's form) against
+    the stage loop, float64: the same arithmetic up to the order of the additions."""
+    loop = metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0), unroll_stages=False))(short))
+    unrolled = metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0), unroll_stages=True))(short))
+    assert bool(loop.finite) and np.isfinite(float(loop.exit_time_s))
+    for n in NAMES:
+        a, b = float(getattr(unrolled, n)), float(getattr(loop, n))
+        assert np.isclose(a, b, rtol=1e-9, atol=1e-9, equal_nan=True), (n, a, b)
+
+
 def test_square_root_checkpointing_gives_the_same_flight(short):
     assert sqrt_segments(1200) == 30 and sqrt_segments(700) in (25, 28)
     a = jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(short)

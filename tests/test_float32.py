@@ -69,6 +69,11 @@ def compute(plain=True):
         out["plain_state_dtype"] = str(traj.vehicle_position_m.dtype)
         out["plain_found"] = bool(m.finite) and bool(m.ignition_found)
         out["metrics"] = {n: float(getattr(m, n)) for n in NAMES}
+        # the Monte Carlo's form of the step, the four RK4 stages in line (what a GPU compiles)
+        from airlaunch_jax.sim.metrics import metrics_of_running
+        from airlaunch_jax.sim.trajectory import default_key, run_to_end
+        mu = metrics_of_running(jax.jit(lambda s: run_to_end(s, default_key(), unroll_stages=True))(BASE))
+        out["unrolled_metrics"] = {n: float(getattr(mu, n)) for n in NAMES}
     return out
 '''
 
@@ -128,12 +133,13 @@ def test_tolerances_cover_every_metric():
 
 @pytest.mark.parametrize("name", NAMES)
 def test_float32_metrics_match_float64(runs, name):
-    """float32 `simulate` (and the Jacobian's primal pass) against float64; the float64 values
+    """float32 `simulate` (and the Jacobian's primal pass, and the flight with the RK4 stages
+    unrolled, as the Monte Carlo runs it) against float64; the float64 values
     come from the Jacobian's primal pass, which is `simulate` too (one compile fewer here)."""
     f32, f64 = runs
     i = NAMES.index(name)
     b = f64["metrics_at_p0"][i]
-    for a in (f32["metrics"][name], f32["metrics_at_p0"][i]):
+    for a in (f32["metrics"][name], f32["metrics_at_p0"][i], f32["unrolled_metrics"][name]):
         assert np.isfinite(a), (name, a)
         assert abs(a - b) <= TOL[name], (name, a, b, a - b)
 

@@ -78,6 +78,7 @@ class MeshSettings:
 MESHES = {"production": MeshSettings()}
 MESHES["coarse"] = MESHES["production"].scaled("coarse", 1.5)
 MESHES["fine"] = MESHES["production"].scaled("fine", 1.0 / 1.5)
+MESHES["finest"] = MESHES["production"].scaled("finest", 1.0 / 2.25)   # the fine mesh's own check
 
 
 def mesh_settings(mesh):
