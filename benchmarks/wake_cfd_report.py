@@ -1,14 +1,16 @@
 """Figures and tables of the CFD wake dataset, and its mesh-convergence check.
 
 Reads the production dataset (default: the committed one) and datasets of the same grid
-computed on the coarse and the fine mesh (`airlaunch wake-cfd --coarse --angles 5`,
-`--fine --angles 5`), and writes into results/cfd/: wake_slice_5deg.png,
+computed on the coarse, fine and finest meshes (`airlaunch wake-cfd --coarse --angles 5`,
+`--fine --angles 5`, `--finest --angles 5`, each with `--iterations 600`), and on the fine mesh
+after 900 iterations (the iteration error), and writes into results/cfd/: wake_slice_5deg.png,
 wake_overview.png, wake_runs.md and mesh_convergence.md (RMS difference of the sampled
 velocity from the production mesh's, in % of V, over the points both meshes have in the
 fluid).
 
     python -m benchmarks.wake_cfd_report --coarse /tmp/wake_coarse/wake_cfd.npz \
-        --fine /tmp/wake_fine/wake_cfd.npz --out results/cfd
+        --fine /tmp/wake_fine/wake_cfd.npz --finest /tmp/wake_finest/wake_cfd.npz \
+        --iteration-check /tmp/wake_fine/wake_cfd.npz /tmp/wake_fine900/wake_cfd.npz --out results/cfd
 """
 import argparse
 import os
@@ -39,6 +41,9 @@ def rms_difference(a, b, pitch_deg, region):
             int(sel.sum()))
 
 
+_FACTOR = {"coarse": "1.5x larger", "fine": "1.5x smaller", "finest": "2.25x smaller"}
+
+
 def _iterations(ds, pitch_deg):
     return next(r["iterations"] for r in ds.metadata["runs"] if abs(r["pitch_deg"] - pitch_deg) < 1e-6)
 
@@ -48,6 +53,9 @@ def main(argv=None):
     p.add_argument("--dataset", default=None, help="production dataset (default: the committed one)")
     p.add_argument("--coarse", default=None, help="coarse-mesh dataset of the 5 deg case")
     p.add_argument("--fine", default=None, help="fine-mesh dataset of the 5 deg case")
+    p.add_argument("--finest", default=None, help="finest-mesh dataset of the 5 deg case (2.25x finer)")
+    p.add_argument("--iteration-check", nargs=2, default=None, metavar=("SHORTER", "LONGER"),
+                   help="two datasets of the 5 deg case on one mesh after different iteration counts")
     p.add_argument("--out", default="results/cfd")
     args = p.parse_args(argv)
     ds = load_wake_dataset(args.dataset)
@@ -68,15 +76,15 @@ def main(argv=None):
                      + ", ".join(f"{res[k]:.1e}" for k in ("Ux", "Uz", "p", "k", "omega") if k in res) + " |")
     with open(os.path.join(args.out, "wake_runs.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
-    others = [(name, load_wake_dataset(path)) for name, path in (("coarse", args.coarse), ("fine", args.fine))
-              if path]
+    others = [(name, load_wake_dataset(path)) for name, path in
+              (("coarse", args.coarse), ("fine", args.fine), ("finest", args.finest)) if path]
     if others:
         out = ["# Mesh convergence of the CFD wake (carrier pitch 5 deg)", "",
                f"Production mesh: {meta['mesh']['cells']} cells (background {meta['mesh']['background_cell_m']:g} m, "
                f"{_iterations(ds, 5.0)} iterations). "
                + " ".join(f"{name.capitalize()} mesh: {o.metadata['mesh']['cells']} cells (background "
                           f"{o.metadata['mesh']['background_cell_m']:.3g} m, {_iterations(o, 5.0)} iterations), every "
-                          f"cell 1.5x {'larger' if name == 'coarse' else 'smaller'} per direction, same nesting."
+                          f"cell {_FACTOR[name]} per direction, same nesting."
                           for name, o in others),
                "Same sampling grid; points solid in either mesh are left out. dU is the vector "
                "difference of the sampled velocity from the production mesh's.", "",
@@ -88,6 +96,23 @@ def main(argv=None):
                 out.append(f"| {name} | {region_name} | {n} | {rms:.2f} | {mx:.1f} | {rti:.2f} |")
                 print(f"{name}, {region_name}: RMS {rms:.2f} % of V (max {mx:.1f} %), "
                       f"turbulence intensity RMS {rti:.2f} points")
+        # each mesh against the next finer one: does the difference shrink with refinement?
+        ladder = [("coarse", dict(others).get("coarse")), ("production", ds), ("fine", dict(others).get("fine")),
+                  ("finest", dict(others).get("finest"))]
+        ladder = [(n, d) for n, d in ladder if d is not None]
+        if len(ladder) > 2:
+            out += ["", "Each mesh against the next finer one (RMS abs(dU)/V, %):", "",
+                    "| pair | " + " | ".join(REGIONS) + " |", "|---|" + "---|" * len(REGIONS)]
+            for (na, a), (nb, b) in zip(ladder, ladder[1:]):
+                cells = [f"{rms_difference(a, b, 5.0, r)[0]:.2f}" for r in REGIONS.values()]
+                out.append(f"| {na} - {nb} | " + " | ".join(cells) + " |")
+        if args.iteration_check:
+            a, b = (load_wake_dataset(q) for q in args.iteration_check)
+            out += ["", f"Iteration error: the {a.metadata['mesh']['name']} mesh ({a.metadata['mesh']['cells']} cells) "
+                    f"after {_iterations(a, 5.0)} and after {_iterations(b, 5.0)} iterations (RMS abs(dU)/V, %):", "",
+                    "| pair | " + " | ".join(REGIONS) + " |", "|---|" + "---|" * len(REGIONS),
+                    f"| {_iterations(a, 5.0)} - {_iterations(b, 5.0)} iterations | "
+                    + " | ".join(f"{rms_difference(a, b, 5.0, r)[0]:.2f}" for r in REGIONS.values()) + " |"]
         with open(os.path.join(args.out, "mesh_convergence.md"), "w") as f:
             f.write("\n".join(out) + "\n")
     print(f"wrote figures and tables in {args.out}/")
