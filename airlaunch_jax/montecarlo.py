@@ -143,15 +143,25 @@ def sample_inputs(dispersions, seed, i, dtype=jnp.float32):
 BATCH_AXIS = "samples"   # the name of the vmap axis over samples (batch-wide contact gates)
 
 
-# The Monte Carlo program writes the four RK4 stages in line on every backend: on the CPU it
-# compiles in about 1.5x the time of the stage loop and runs about 1.4x faster (block of 64,
-# `benchmarks.gpu_profile`), which a run of more than one chunk repays.
-MC_UNROLL_STAGES = True
+# How the Monte Carlo program compiles the four RK4 stages: None (AIRLAUNCH_MC_STAGES=auto)
+# writes them in line on an accelerator and keeps the stage loop on the CPU; True / False
+# (AIRLAUNCH_MC_STAGES=unrolled / loop) fix it. On the 2-core CPU the unrolled program steps a
+# block of 64 about 1.4x faster and compiles in about 1.5x the time (`benchmarks.gpu_profile
+# --stages`): worth it for runs of some thousands of samples, not for short ones (the tests).
+# The two forms agree to rounding, so a run's bits depend on the form: keep it fixed across
+# runs that must match bitwise.
+_MC_STAGES = os.environ.get("AIRLAUNCH_MC_STAGES", "auto")
+if _MC_STAGES not in ("auto", "loop", "unrolled"):
+    raise ValueError(f"AIRLAUNCH_MC_STAGES = {_MC_STAGES!r}: allowed 'auto', 'loop' or 'unrolled'")
+MC_UNROLL_STAGES = {"auto": None, "loop": False, "unrolled": True}[_MC_STAGES]
 
 
-def run_sample(base, dispersions, values, key, axis_name=None, unroll_stages=MC_UNROLL_STAGES):
+def run_sample(base, dispersions, values, key, axis_name=None, unroll_stages="mc"):
     """Metrics of one sample: base scenario with `values` set, gusts from `key`; axis_name: the
-    enclosing vmap axis, if any, and unroll_stages as in `sim.integrate.step`."""
+    enclosing vmap axis, if any, and unroll_stages as in `sim.integrate.step` ("mc": the Monte
+    Carlo program's, `MC_UNROLL_STAGES`)."""
+    if isinstance(unroll_stages, str):
+        unroll_stages = MC_UNROLL_STAGES
     scenario = dispersions.apply(base, values)
     return metrics_of_running(run_to_end(scenario, jax.random.fold_in(key, TURBULENCE_SALT), axis_name=axis_name,
                                          unroll_stages=unroll_stages))
@@ -168,8 +178,8 @@ def _batch_fn(dispersions, block):
     computed by the same block inside it, whatever the chunk size or the number of devices,
     so its result is bitwise the same. (An SPMD program partitioned over the devices by XLA,
     `shard_map` or `pmap`, is fused differently from the one-device program and changes the
-    last bits of some metrics.) Cached per (dispersions, block)."""
-    cache_key = (dispersions, block)
+    last bits of some metrics.) Cached per (dispersions, block, `MC_UNROLL_STAGES`)."""
+    cache_key = (dispersions, block, MC_UNROLL_STAGES)
     if cache_key not in _BATCH:
         def one(i, seed, base):
             key = sample_key(seed, i)
