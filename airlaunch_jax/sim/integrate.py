@@ -43,9 +43,10 @@ if STAGES not in ("auto", "loop", "unrolled"):
 
 
 # Steps written in line per iteration of the step loop (`lax.scan(unroll=)`); 1 by default.
-STEP_UNROLL = int(os.environ.get("AIRLAUNCH_STEP_UNROLL", "1"))
-if STEP_UNROLL < 1:
-    raise ValueError(f"AIRLAUNCH_STEP_UNROLL = {STEP_UNROLL}: allowed 1 or more")
+_STEP_UNROLL = os.environ.get("AIRLAUNCH_STEP_UNROLL", "1")
+if not _STEP_UNROLL.isdigit() or int(_STEP_UNROLL) < 1:
+    raise ValueError(f"AIRLAUNCH_STEP_UNROLL = {_STEP_UNROLL!r}: allowed an integer of 1 or more")
+STEP_UNROLL = int(_STEP_UNROLL)
 
 
 def _unrolled(unroll_stages):
