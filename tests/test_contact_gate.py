@@ -177,3 +177,16 @@ def test_square_root_checkpointing_gives_the_same_flight(short):
     np.testing.assert_allclose(float(b.max_pitch_rad), float(a.max_pitch_rad), rtol=1e-12)
     with pytest.raises(ValueError, match="must divide"):
         run_to_end(short, jax.random.key(0), segments=7 * 11 * 13)
+
+
+@pytest.mark.parametrize("name, value", [("AIRLAUNCH_STAGES", "fast"), ("AIRLAUNCH_MC_STAGES", "fast"),
+                                         ("AIRLAUNCH_STEP_UNROLL", "0")])
+def test_bad_compile_options_are_refused_with_their_value(name, value):
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, **{name: value})
+    r = subprocess.run([sys.executable, "-c", "import airlaunch_jax"], env=env, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode != 0
+    assert f"{name} = '{value}'" in r.stderr and "allowed" in r.stderr, r.stderr[-500:]
