@@ -144,8 +144,8 @@ BATCH_AXIS = "samples"   # the name of the vmap axis over samples (batch-wide co
 
 
 # How the Monte Carlo program compiles the four RK4 stages: None (AIRLAUNCH_MC_STAGES=auto)
-# writes them in line on an accelerator and keeps the stage loop on the CPU; True / False
-# (AIRLAUNCH_MC_STAGES=unrolled / loop) fix it. On the 2-core CPU the unrolled program steps a
+# as the step's own default (`sim.integrate.STAGES`, AIRLAUNCH_STAGES: the stage loop unless
+# set); True / False (AIRLAUNCH_MC_STAGES=unrolled / loop) fix it. On the 2-core CPU the unrolled program steps a
 # block of 64 about 1.4x faster and compiles in about 1.5x the time (`benchmarks.gpu_profile
 # --stages`): worth it for runs of some thousands of samples, not for short ones (the tests).
 # The two forms agree to rounding, so a run's bits depend on the form: keep it fixed across

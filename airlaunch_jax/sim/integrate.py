@@ -33,11 +33,12 @@ _RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 
 # How the four stages are compiled: "loop" (one traced evaluation in `lax.fori_loop`, the
-# smallest program and the fastest compile), "unrolled" (four evaluations in line, which lets
-# an accelerator's compiler fuse across the stages and drops the loop's carry copies) or
-# "auto": unrolled where the default backend is not the CPU. Read once, from the environment
+# smallest program and the fastest compile; the default, the form measured on CPU and GPU),
+# "unrolled" (four evaluations in line: the compiler may fuse across the stages, and the
+# loop's carry copies go; a CPU batch steps 1.4x faster) or "auto": unrolled where the default
+# backend is not the CPU (not yet timed on a GPU). Read once, from the environment
 # (AIRLAUNCH_STAGES); `step(..., unroll_stages=)` overrides it. The results agree to rounding.
-STAGES = os.environ.get("AIRLAUNCH_STAGES", "auto")
+STAGES = os.environ.get("AIRLAUNCH_STAGES", "loop")
 if STAGES not in ("auto", "loop", "unrolled"):
     raise ValueError(f"AIRLAUNCH_STAGES = {STAGES!r}: allowed 'auto', 'loop' or 'unrolled'")
 
