@@ -145,8 +145,8 @@ BATCH_AXIS = "samples"   # the name of the vmap axis over samples (batch-wide co
 
 # How the Monte Carlo program compiles the four RK4 stages: None (AIRLAUNCH_MC_STAGES=auto)
 # as the step's own default (`sim.integrate.STAGES`, AIRLAUNCH_STAGES: the stage loop unless
-# set); True / False (AIRLAUNCH_MC_STAGES=unrolled / loop) fix it. On the 2-core CPU the unrolled program steps a
-# block of 64 about 1.4x faster and compiles in about 1.5x the time (`benchmarks.gpu_profile
+# set); True / False (AIRLAUNCH_MC_STAGES=unrolled / loop) fix it. On the 2-core CPU the
+# unrolled program steps a block of 64 about 1.4x faster and compiles in about 1.5x the time (`benchmarks.gpu_profile
 # --stages`): worth it for runs of some thousands of samples, not for short ones (the tests).
 # The two forms agree to rounding, so a run's bits depend on the form: keep it fixed across
 # runs that must match bitwise.
@@ -156,12 +156,9 @@ if _MC_STAGES not in ("auto", "loop", "unrolled"):
 MC_UNROLL_STAGES = {"auto": None, "loop": False, "unrolled": True}[_MC_STAGES]
 
 
-def run_sample(base, dispersions, values, key, axis_name=None, unroll_stages="mc"):
+def run_sample(base, dispersions, values, key, axis_name=None, unroll_stages=None):
     """Metrics of one sample: base scenario with `values` set, gusts from `key`; axis_name: the
-    enclosing vmap axis, if any, and unroll_stages as in `sim.integrate.step` ("mc": the Monte
-    Carlo program's, `MC_UNROLL_STAGES`)."""
-    if isinstance(unroll_stages, str):
-        unroll_stages = MC_UNROLL_STAGES
+    enclosing vmap axis, if any, and unroll_stages as in `sim.integrate.step`."""
     scenario = dispersions.apply(base, values)
     return metrics_of_running(run_to_end(scenario, jax.random.fold_in(key, TURBULENCE_SALT), axis_name=axis_name,
                                          unroll_stages=unroll_stages))
@@ -184,7 +181,7 @@ def _batch_fn(dispersions, block):
         def one(i, seed, base):
             key = sample_key(seed, i)
             values = dispersions.sample(key, _float_dtype())
-            return values, run_sample(base, dispersions, values, key, BATCH_AXIS)
+            return values, run_sample(base, dispersions, values, key, BATCH_AXIS, MC_UNROLL_STAGES)
         vone = jax.vmap(one, in_axes=(0, None, None), axis_name=BATCH_AXIS)
 
         def local(idx, seed, base, n_blocks):
@@ -832,8 +829,8 @@ def failure_drivers(scenario, dispersions, result: MonteCarloResult, n_grad=128,
     def margin(x, key, fixed):
         values = dict(fixed)
         values.update({p: x[j] for j, p in enumerate(paths)})
-        # the stage loop on the CPU: differentiated, the unrolled stages compile too slowly
-        return criteria.margin(run_sample(scenario, dispersions, values, key, BATCH_AXIS, unroll_stages=None))
+        # the step's default stages, not MC_UNROLL_STAGES: differentiated, unrolled stages compile slowly
+        return criteria.margin(run_sample(scenario, dispersions, values, key, BATCH_AXIS))
 
     def grad_one(i, x, fixed):
         return jax.jacfwd(margin)(x, sample_key(result.seed, i), fixed)

@@ -29,16 +29,8 @@ import airlaunch_jax as aj
 from airlaunch_jax import montecarlo as mc
 from airlaunch_jax.sim import integrate
 
-from . import hlo_stats
-from .bench_simulate import machine
-
-
-def _row(out, row):
-    print(json.dumps(row), flush=True)
-    if out:
-        with open(os.path.join(out, "rows.jsonl"), "a") as f:
-            f.write(json.dumps(row) + "\n")
-    return row
+from . import hlo_stats, suite
+from .bench_simulate import _median_time, machine
 
 
 def compiled_block(block):
@@ -50,10 +42,9 @@ def compiled_block(block):
 
 
 def time_block(c, args):
+    """Seconds of one run of the compiled block after a warm-up run."""
     jax.block_until_ready(c(*args))
-    t0 = time.perf_counter()
-    jax.block_until_ready(c(*args))
-    return time.perf_counter() - t0
+    return _median_time(lambda: c(*args), 1)
 
 
 def kernel_table(trace_dir, steps, top=25):
@@ -100,12 +91,13 @@ def main(argv=None):
     if a.stages is not None:
         mc.MC_UNROLL_STAGES = a.stages == "unrolled"
     os.makedirs(a.out, exist_ok=True)
+    suite._ROWS_FILE[:] = [os.path.join(a.out, "rows.jsonl")]    # each row kept as it is measured
     tag = "".join(ch if ch.isalnum() else "-" for ch in a.label)
     tag = f"_{tag}" if tag else ""
     s = aj.default_scenario()
     steps = int(round(s.sim.duration_s / s.sim.dt_s))
     dev = jax.devices()[0]
-    _row(a.out, dict(machine=dict(machine(), device=str(getattr(dev, "device_kind", dev.platform))),
+    suite._log(dict(machine=dict(machine(), device=str(getattr(dev, "device_kind", dev.platform))),
                      label=a.label, xla_flags=os.environ.get("XLA_FLAGS", ""),
                      stages_unrolled=mc.MC_UNROLL_STAGES, step_unroll=integrate.STEP_UNROLL))
     for block in sorted(set(a.blocks + [b for b in (a.hlo, a.trace) if b])):
@@ -115,9 +107,9 @@ def main(argv=None):
             temp = getattr(mem, "temp_size_in_bytes", None) if mem is not None else None
             run = time_block(c, args)
         except Exception as e:             # e.g. a block too large for the device's memory
-            _row(a.out, dict(what="block", label=a.label, block=block, error=repr(e)[:300]))
+            suite._log(dict(what="block", label=a.label, block=block, error=repr(e)[:300]))
             continue
-        _row(a.out, dict(what="block", label=a.label, block=block, compile_s=round(comp, 2),
+        suite._log(dict(what="block", label=a.label, block=block, compile_s=round(comp, 2),
                          run_s=round(run, 4), us_per_step=round(1e6 * run / steps, 1),
                          sample_steps_per_s=float(f"{block * steps / run:.3g}"),
                          temp_bytes_per_sample=None if temp is None else round(temp / block)))
@@ -135,7 +127,7 @@ def main(argv=None):
                 summary, rows = kernel_table(tdir, steps)
             except Exception as e:           # no profiler on this machine, or a trace this parser does not know
                 summary, rows = dict(error=repr(e)[:300]), []
-            _row(a.out, dict(what="trace", label=a.label, block=block, **summary))
+            suite._log(dict(what="trace", label=a.label, block=block, **summary))
             with open(os.path.join(a.out, f"kernels{tag}_{block}.json"), "w") as f:
                 json.dump(dict(summary=summary, kernels=rows), f, indent=1)
             shutil.rmtree(tdir, ignore_errors=True)     # the table above is what is kept

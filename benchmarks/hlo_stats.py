@@ -1,6 +1,6 @@
 """Kernel counts and traffic of a compiled XLA program, read from its optimised HLO text.
 
-    python -m benchmarks.hlo_stats FILE.hlo.txt [--top 15]
+    python -m benchmarks.hlo_stats FILE.hlo.txt[.gz]
 
 On a GPU every top-level instruction of a computation other than the bookkeeping ones
 (parameters, tuples, bitcasts, constants) launches one kernel or one copy. This counts them
@@ -77,17 +77,19 @@ def summarise(comps, name):
             children.append(("conditional", _called(rest, "branch_computations")
                              or _called(rest, "true_computation") + _called(rest, "false_computation")))
             continue
-        if op in _FREE or op == "call":
-            if op == "call":
-                children.append(("call", _called(rest, "to_apply")))
+        if op == "call":
+            children.append(("call", _called(rest, "to_apply")))
+            continue
+        if op in _FREE:
             continue
         kernels += 1
         ops[op] += 1
         written += shape_bytes(shape)
         operands = re.split(r"\)(?:,|\s*$)", rest, maxsplit=1)[0]
-        for o in re.findall(r"%?([\w.\-]+)", operands):
-            if op not in ("get-tuple-element", "dynamic-update-slice") or o == operands.split(",")[0].strip().lstrip("%"):
-                read += shape_bytes(shapes.get(o, ""))
+        names = re.findall(r"%?([\w.\-]+)", operands)
+        if op == "dynamic-update-slice":
+            names = names[:1]        # counted as its buffer operand alone
+        read += sum(shape_bytes(shapes.get(o, "")) for o in names)
     return kernels, written, read, ops, children
 
 
@@ -110,7 +112,7 @@ def read_text(path):
         return f.read()
 
 
-def report(text, top=12):
+def report(text):
     comps, entry = parse(text)
     lines = ["| computation | kernels | written (kB) | read (kB) | largest opcodes |", "|---|---:|---:|---:|---|"]
     for depth, name, k, w, r, ops in tree(comps, entry):
@@ -119,15 +121,14 @@ def report(text, top=12):
             continue
         common = ", ".join(f"{o} {n}" for o, n in ops.most_common(4))
         lines.append(f"| {'&nbsp;' * 2 * depth}{name} | {k} | {w / 1e3:.1f} | {r / 1e3:.1f} | {common} |")
-    return "\n".join(lines[:2 + 400])
+    return "\n".join(lines)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("file")
-    ap.add_argument("--top", type=int, default=12)
     a = ap.parse_args(argv)
-    print(report(read_text(a.file), a.top))
+    print(report(read_text(a.file)))
 
 
 if __name__ == "__main__":

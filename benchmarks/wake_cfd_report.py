@@ -44,6 +44,15 @@ def rms_difference(a, b, pitch_deg, region):
 _FACTOR = {"coarse": "1.5x larger", "fine": "1.5x smaller", "finest": "2.25x smaller"}
 
 
+def _pair_table(title, pairs):
+    """Markdown lines: RMS abs(dU)/V (%) of each (label, a, b) pair in every region."""
+    lines = ["", title, "", "| pair | " + " | ".join(REGIONS) + " |", "|---|" + "---|" * len(REGIONS)]
+    for label, a, b in pairs:
+        lines.append(f"| {label} | " + " | ".join(f"{rms_difference(a, b, 5.0, r)[0]:.2f}" for r in REGIONS.values())
+                     + " |")
+    return lines
+
+
 def _iterations(ds, pitch_deg):
     return next(r["iterations"] for r in ds.metadata["runs"] if abs(r["pitch_deg"] - pitch_deg) < 1e-6)
 
@@ -97,22 +106,17 @@ def main(argv=None):
                 print(f"{name}, {region_name}: RMS {rms:.2f} % of V (max {mx:.1f} %), "
                       f"turbulence intensity RMS {rti:.2f} points")
         # each mesh against the next finer one: does the difference shrink with refinement?
-        ladder = [("coarse", dict(others).get("coarse")), ("production", ds), ("fine", dict(others).get("fine")),
-                  ("finest", dict(others).get("finest"))]
-        ladder = [(n, d) for n, d in ladder if d is not None]
+        by_name = dict(others, production=ds)
+        ladder = [(n, by_name[n]) for n in ("coarse", "production", "fine", "finest") if n in by_name]
         if len(ladder) > 2:
-            out += ["", "Each mesh against the next finer one (RMS abs(dU)/V, %):", "",
-                    "| pair | " + " | ".join(REGIONS) + " |", "|---|" + "---|" * len(REGIONS)]
-            for (na, a), (nb, b) in zip(ladder, ladder[1:]):
-                cells = [f"{rms_difference(a, b, 5.0, r)[0]:.2f}" for r in REGIONS.values()]
-                out.append(f"| {na} - {nb} | " + " | ".join(cells) + " |")
+            out += _pair_table("Each mesh against the next finer one (RMS abs(dU)/V, %):",
+                               [(f"{na} - {nb}", a, b) for (na, a), (nb, b) in zip(ladder, ladder[1:])])
         if args.iteration_check:
             a, b = (load_wake_dataset(q) for q in args.iteration_check)
-            out += ["", f"Iteration error: the {a.metadata['mesh']['name']} mesh ({a.metadata['mesh']['cells']} cells) "
-                    f"after {_iterations(a, 5.0)} and after {_iterations(b, 5.0)} iterations (RMS abs(dU)/V, %):", "",
-                    "| pair | " + " | ".join(REGIONS) + " |", "|---|" + "---|" * len(REGIONS),
-                    f"| {_iterations(a, 5.0)} - {_iterations(b, 5.0)} iterations | "
-                    + " | ".join(f"{rms_difference(a, b, 5.0, r)[0]:.2f}" for r in REGIONS.values()) + " |"]
+            ia, ib = _iterations(a, 5.0), _iterations(b, 5.0)
+            out += _pair_table(f"Iteration error: the {a.metadata['mesh']['name']} mesh ({a.metadata['mesh']['cells']} "
+                               f"cells) after {ia} and after {ib} iterations (RMS abs(dU)/V, %):",
+                               [(f"{ia} - {ib} iterations", a, b)])
         with open(os.path.join(args.out, "mesh_convergence.md"), "w") as f:
             f.write("\n".join(out) + "\n")
     print(f"wrote figures and tables in {args.out}/")
