@@ -43,6 +43,7 @@ import numpy as np
 from .dispersions import Dispersions, DispersionError, Fixed, describe, dispersions_to_toml, path_salt
 from .mc_plots import convergence_points, wilson_interval   # Wilson, JASA 22 (1927); no jax there
 from .scenario_toml import scenario_to_toml
+from .sim import integrate
 from .sim.metrics import NAMES, Metrics, metrics_of_running
 from .sim.trajectory import run_to_end
 from .smooth import smooth_min
@@ -175,8 +176,9 @@ def _batch_fn(dispersions, block):
     computed by the same block inside it, whatever the chunk size or the number of devices,
     so its result is bitwise the same. (An SPMD program partitioned over the devices by XLA,
     `shard_map` or `pmap`, is fused differently from the one-device program and changes the
-    last bits of some metrics.) Cached per (dispersions, block, `MC_UNROLL_STAGES`)."""
-    cache_key = (dispersions, block, MC_UNROLL_STAGES)
+    last bits of some metrics.) Cached per (dispersions, block, `MC_UNROLL_STAGES`,
+    `sim.integrate.CONTACT_BRANCHES`)."""
+    cache_key = (dispersions, block, MC_UNROLL_STAGES, integrate.CONTACT_BRANCHES)
     if cache_key not in _BATCH:
         def one(i, seed, base):
             key = sample_key(seed, i)

@@ -87,7 +87,11 @@ def main(argv=None):
     ap.add_argument("--label", default="", help="name of this variant (e.g. its XLA_FLAGS)")
     ap.add_argument("--stages", choices=["loop", "unrolled"], default=None,
                     help="the RK4 stages as a loop or in line (default: the Monte Carlo's own choice)")
+    ap.add_argument("--branches", choices=["groups", "step", "none"], default=None,
+                    help="how a step skips contact (sim.integrate.CONTACT_BRANCHES; default: its own)")
     a = ap.parse_args(argv)
+    if a.branches is not None:
+        integrate.CONTACT_BRANCHES = a.branches
     if a.stages is not None:
         mc.MC_UNROLL_STAGES = a.stages == "unrolled"
     os.makedirs(a.out, exist_ok=True)
@@ -99,7 +103,8 @@ def main(argv=None):
     dev = jax.devices()[0]
     suite._log(dict(machine=dict(machine(), device=str(getattr(dev, "device_kind", dev.platform))),
                      label=a.label, xla_flags=os.environ.get("XLA_FLAGS", ""),
-                     stages_unrolled=mc.MC_UNROLL_STAGES, step_unroll=integrate.STEP_UNROLL))
+                     stages_unrolled=mc.MC_UNROLL_STAGES, step_unroll=integrate.STEP_UNROLL,
+                     contact_branches=integrate.CONTACT_BRANCHES))
     for block in sorted(set(a.blocks + [b for b in (a.hlo, a.trace) if b])):
         try:
             c, args, comp = compiled_block(block)

@@ -170,6 +170,21 @@ def test_unrolled_stages_give_the_same_flight(short):
         assert np.isclose(a, b, rtol=1e-9, atol=1e-9, equal_nan=True), (n, a, b)
 
 
+@pytest.mark.parametrize("branches", ["step", "none"])
+def test_contact_branch_forms_give_the_same_flight(short, monkeypatch, branches):
+    """One branch a step, or none (every contact group at every step), against the default's
+    branch per group: the skipped parts are exactly zero, so only rounding may differ."""
+    from airlaunch_jax.sim import integrate
+    run = lambda: metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(short))
+    ref = run()
+    monkeypatch.setattr(integrate, "CONTACT_BRANCHES", branches)
+    other = run()
+    assert bool(ref.finite) and np.isfinite(float(ref.exit_time_s))
+    for n in NAMES:
+        a, b = float(getattr(other, n)), float(getattr(ref, n))
+        assert np.isclose(a, b, rtol=1e-9, atol=1e-9, equal_nan=True), (n, a, b)
+
+
 def test_square_root_checkpointing_gives_the_same_flight(short):
     assert sqrt_segments(1200) == 30 and sqrt_segments(700) in (25, 28)
     a = jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(short)
@@ -180,7 +195,8 @@ def test_square_root_checkpointing_gives_the_same_flight(short):
 
 
 @pytest.mark.parametrize("name, value", [("AIRLAUNCH_STAGES", "fast"), ("AIRLAUNCH_MC_STAGES", "fast"),
-                                         ("AIRLAUNCH_STEP_UNROLL", "0")])
+                                         ("AIRLAUNCH_STEP_UNROLL", "0"),
+                                         ("AIRLAUNCH_CONTACT_BRANCHES", "all")])
 def test_bad_compile_options_are_refused_with_their_value(name, value):
     import os
     import subprocess

@@ -50,6 +50,18 @@ if not _STEP_UNROLL.isdigit() or int(_STEP_UNROLL) < 1:
 STEP_UNROLL = int(_STEP_UNROLL)
 
 
+# How a step skips the contact it cannot need (`contact.contact_gate`): "groups" (the default:
+# one `lax.cond` per step around the stages, and inside it one per contact group and stage,
+# nine a step with contact), "step" (the step's `lax.cond` alone; inside it every group is
+# evaluated) or "none" (no branch: every group at every step). The gated parts are exactly
+# zero, so all three give the same flight; they differ in work skipped against branches
+# taken, and a GPU's runtime reads each branch's predicate back to the host. Read once, from
+# the environment (AIRLAUNCH_CONTACT_BRANCHES), when a step is traced.
+CONTACT_BRANCHES = os.environ.get("AIRLAUNCH_CONTACT_BRANCHES", "groups")
+if CONTACT_BRANCHES not in ("groups", "step", "none"):
+    raise ValueError(f"AIRLAUNCH_CONTACT_BRANCHES = {CONTACT_BRANCHES!r}: allowed 'groups', 'step' or 'none'")
+
+
 def _unrolled(unroll_stages):
     if unroll_stages is not None:
         return bool(unroll_stages)
@@ -115,10 +127,14 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contac
                                              unroll=_unrolled(unroll_stages))
         return incr, tension
     # a step clear of the hold traces no contact at all; inside, each group has its own branch
+    # (CONTACT_BRANCHES = "groups"), or all groups run ("step"), or nothing branches ("none")
     if all(isinstance(g, bool) for g in gate):
         incr, tension = stages(gate)
+    elif CONTACT_BRANCHES == "none":
+        incr, tension = stages(Gate(True, True))
     else:
-        incr, tension = jax.lax.cond(gate.cradle | gate.skin, lambda: stages(gate),
+        inside = gate if CONTACT_BRANCHES == "groups" else Gate(True, True)
+        incr, tension = jax.lax.cond(gate.cradle | gate.skin, lambda: stages(inside),
                                      lambda: stages(Gate(False, False)))
     new = jax.tree_util.tree_map(lambda s_, d: s_ + dt * d, state, incr)
     return _renormalise(new), StepInfo(tension, Gate(*(jnp.asarray(g) for g in gate)))
