@@ -144,17 +144,30 @@ def sample_inputs(dispersions, seed, i, dtype=jnp.float32):
 BATCH_AXIS = "samples"   # the name of the vmap axis over samples (batch-wide contact gates)
 
 
-# How the Monte Carlo program compiles the four RK4 stages: None (AIRLAUNCH_MC_STAGES=auto)
-# as the step's own default (`sim.integrate.STAGES`, AIRLAUNCH_STAGES: the stage loop unless
-# set); True / False (AIRLAUNCH_MC_STAGES=unrolled / loop) fix it. On the 2-core CPU the
-# unrolled program steps a block of 64 about 1.4x faster and compiles in about 1.5x the time (`benchmarks.gpu_profile
-# --stages`): worth it for runs of some thousands of samples, not for short ones (the tests).
-# The two forms agree to rounding, so a run's bits depend on the form: keep it fixed across
-# runs that must match bitwise.
+# How the Monte Carlo program compiles the four RK4 stages (AIRLAUNCH_MC_STAGES): "auto" (the
+# default) writes them in line on an accelerator and keeps the step's own default
+# (`sim.integrate.STAGES`, AIRLAUNCH_STAGES: the stage loop unless set) on the CPU; "unrolled"
+# and "loop" fix it. Measured on one H100 (jax 0.11.2, benchmarks/RESULTS.md): 1e6 samples in
+# blocks of 131,072 take 15.85 s unrolled against 17.92 s with the loop (1.13x), for a first
+# call 12 s longer (47 against 35 s). On the 2-core CPU the unrolled program steps a block of
+# 64 about 1.4x faster and compiles in about 1.5x the time (`benchmarks.gpu_profile --stages`):
+# worth it for runs of some thousands of samples, not for short ones (the tests), so the CPU
+# keeps the loop. The two forms agree to rounding, so a run's bits depend on the form: keep it
+# fixed across runs that must match bitwise.
 _MC_STAGES = os.environ.get("AIRLAUNCH_MC_STAGES", "auto")
 if _MC_STAGES not in ("auto", "loop", "unrolled"):
     raise ValueError(f"AIRLAUNCH_MC_STAGES = {_MC_STAGES!r}: allowed 'auto', 'loop' or 'unrolled'")
 MC_UNROLL_STAGES = {"auto": None, "loop": False, "unrolled": True}[_MC_STAGES]
+
+
+def mc_unroll_stages():
+    """The stage form the Monte Carlo program compiles: True (in line), False (the loop) or None
+    (the step's own default). `MC_UNROLL_STAGES` where it is set; else True on an accelerator
+    and None on the CPU. Asked when a program is built, so importing the package starts no
+    backend."""
+    if MC_UNROLL_STAGES is not None:
+        return MC_UNROLL_STAGES
+    return True if jax.default_backend() != "cpu" else None
 
 
 def run_sample(base, dispersions, values, key, axis_name=None, unroll_stages=None):
@@ -176,14 +189,15 @@ def _batch_fn(dispersions, block):
     computed by the same block inside it, whatever the chunk size or the number of devices,
     so its result is bitwise the same. (An SPMD program partitioned over the devices by XLA,
     `shard_map` or `pmap`, is fused differently from the one-device program and changes the
-    last bits of some metrics.) Cached per (dispersions, block, `MC_UNROLL_STAGES`,
+    last bits of some metrics.) Cached per (dispersions, block, `mc_unroll_stages()`,
     `sim.integrate.CONTACT_BRANCHES`)."""
-    cache_key = (dispersions, block, MC_UNROLL_STAGES, integrate.CONTACT_BRANCHES)
+    unroll = mc_unroll_stages()
+    cache_key = (dispersions, block, unroll, integrate.CONTACT_BRANCHES)
     if cache_key not in _BATCH:
         def one(i, seed, base):
             key = sample_key(seed, i)
             values = dispersions.sample(key, _float_dtype())
-            return values, run_sample(base, dispersions, values, key, BATCH_AXIS, MC_UNROLL_STAGES)
+            return values, run_sample(base, dispersions, values, key, BATCH_AXIS, unroll)
         vone = jax.vmap(one, in_axes=(0, None, None), axis_name=BATCH_AXIS)
 
         def local(idx, seed, base, n_blocks):
@@ -226,13 +240,34 @@ def _float_dtype():
     return jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
 
 
+# Working set of the Monte Carlo program per sample, in words of its float type: XLA's
+# temporary bytes (`memory_analysis`) were 43.3 kB per sample in float32 on an H100 (jax
+# 0.11.2, blocks of 32,768 to 524,288; 92 kB on the CPU, whose fusion differs); 12,000 words
+# is that plus a margin (an estimate).
+BLOCK_WORDS_PER_SAMPLE = 12000
+# Largest block on an accelerator: the largest measured. On an H100 (benchmarks/RESULTS.md)
+# one block of 32,768 / 131,072 / 524,288 samples stepped at 6.3e7 / 8.0e7 / 8.4e7
+# sample-steps/s; 1e6 samples in blocks of 500,000 took 18.9 s against 14.9 s in blocks of
+# 524,288, so blocks are powers of two.
+MAX_ACCELERATOR_BLOCK = 524288
+
+
+def accelerator_block_size(bytes_limit, itemsize):
+    """The largest power of two of samples whose working set fills at most half of a device's
+    memory (`bytes_limit`), between 256 and `MAX_ACCELERATOR_BLOCK`."""
+    fit = 0.5 * bytes_limit / (BLOCK_WORDS_PER_SAMPLE * itemsize)
+    block = 256
+    while block * 2 <= min(fit, MAX_ACCELERATOR_BLOCK):
+        block *= 2
+    return block
+
+
 def default_block_size():
     """Samples one device computes at once: 64 on the CPU (its vector units are full long
-    before that); on an accelerator a quarter of its memory at 200 kB per sample, between 256
-    and 131,072. (XLA's working set is 92 kB per sample in float32, measured with
-    `memory_analysis` on the CPU for blocks of 64 and 512; 200 kB leaves room for another
-    backend's fusion and for float64.) A GPU needs blocks of 1e5 to fill it: at 8,192 each
-    step's kernels are too small to hide their launch."""
+    before that); on an accelerator `accelerator_block_size` of its memory (524,288 in float32
+    on an H100 or H200). A GPU needs large blocks: at 8,192 samples each step's kernels are too
+    small to hide their launch, and from 32,768 up a step's time still grows a little less
+    than the block (see `MAX_ACCELERATOR_BLOCK`)."""
     dev = jax.devices()[0]
     try:
         limit = (dev.memory_stats() or {}).get("bytes_limit")
@@ -240,7 +275,7 @@ def default_block_size():
         limit = None
     if dev.platform == "cpu" or not limit:
         return 64
-    return int(min(131072, max(256, 0.25 * limit / 2.0e5)))
+    return accelerator_block_size(limit, np.dtype(_float_dtype()).itemsize)
 
 
 def default_chunk_size(block=None, n_devices=None):

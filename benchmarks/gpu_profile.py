@@ -103,7 +103,7 @@ def main(argv=None):
     dev = jax.devices()[0]
     suite._log(dict(machine=dict(machine(), device=str(getattr(dev, "device_kind", dev.platform))),
                      label=a.label, xla_flags=os.environ.get("XLA_FLAGS", ""),
-                     stages_unrolled=mc.MC_UNROLL_STAGES, step_unroll=integrate.STEP_UNROLL,
+                     stages_unrolled=mc.mc_unroll_stages(), step_unroll=integrate.STEP_UNROLL,
                      contact_branches=integrate.CONTACT_BRANCHES))
     for block in sorted(set(a.blocks + [b for b in (a.hlo, a.trace) if b])):
         try:

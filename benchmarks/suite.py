@@ -279,8 +279,10 @@ def bench_flops(dtype, n=1024):
     out = {}
     xs = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (n,) + a.shape), x0)
     for label, gate in (("contact", Gate(True, False)), ("clear", Gate(False, False))):
-        # XLA counts a loop's body once: the step (its stage loop inside) plus three more stages
-        f = jax.vmap(lambda y, g=gate: step(y, 0.0, s.sim.dt_s, ip, s, contact_gate=g)[0])
+        # XLA counts a loop's body once: the step (its stage loop inside, so this one counts the
+        # loop form whatever AIRLAUNCH_STAGES says; the unrolled form is the same arithmetic)
+        # plus three more stages
+        f = jax.vmap(lambda y, g=gate: step(y, 0.0, s.sim.dt_s, ip, s, contact_gate=g, unroll_stages=False)[0])
         d = jax.vmap(lambda y, g=gate: derivatives(y, 0.0, ip, s, None, g)[0])
         (fs, ts), (fd, td) = _cost(_compiled(f, xs)[0]), _cost(_compiled(d, xs)[0])
         out[label] = dict(flops=(fs + 3 * fd) / n, transcendentals=(ts + 3 * td) / n)

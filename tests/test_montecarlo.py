@@ -356,3 +356,25 @@ def test_the_command_line_writes_the_report_from_the_table(tmp_path, capsys):
         ["mc_histograms.png", "mc_pitch_vs_clearance.png", "mc_ignition_position.png", "mc_convergence.png"])
     assert main(["montecarlo", "-n", "8", "--out", str(tmp_path / "x"), "--coordinator", "127.0.0.1:1"]) == 2
     assert "need all of --coordinator, --num-processes and --process-id" in capsys.readouterr().err
+
+
+def test_accelerator_blocks_are_powers_of_two_within_half_the_memory():
+    from airlaunch_jax import montecarlo as mc
+    per_sample = lambda itemsize: mc.BLOCK_WORDS_PER_SAMPLE * itemsize
+    for limit in (2e9, 16e9, 60e9, 100e9, 1e12):
+        for itemsize in (4, 8):
+            b = mc.accelerator_block_size(limit, itemsize)
+            assert b & (b - 1) == 0 and 256 <= b <= mc.MAX_ACCELERATOR_BLOCK
+            # the largest such power: twice as many would overfill half the memory or pass the cap
+            if b < mc.MAX_ACCELERATOR_BLOCK:
+                assert b * per_sample(itemsize) <= 0.5 * limit < 2 * b * per_sample(itemsize)
+    assert mc.accelerator_block_size(60e9, 4) == mc.MAX_ACCELERATOR_BLOCK    # an H100's share
+    assert mc.accelerator_block_size(60e9, 8) == mc.MAX_ACCELERATOR_BLOCK // 2
+    assert mc.accelerator_block_size(1e6, 4) == 256                         # never below 256
+
+
+def test_the_cpu_monte_carlo_keeps_the_steps_own_stage_form():
+    from airlaunch_jax import montecarlo as mc
+    assert jax.default_backend() == "cpu"
+    expected = {"auto": None, "loop": False, "unrolled": True}[os.environ.get("AIRLAUNCH_MC_STAGES", "auto")]
+    assert mc.mc_unroll_stages() is expected
