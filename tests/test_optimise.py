@@ -32,7 +32,12 @@ def _u(x):
     return jnp.asarray(_to_u(np.asarray(x, float), tuple(VARS.values())))
 
 
-def _central(problem, u, h=1e-6):
+def _central(problem, u, h=1e-5):
+    """Central differences of the loss. The step balances the h^2 truncation against the loss's
+    rounding noise (about 1e-12 on a loss near 88, through a 1,200-step flight) over h: at
+    (3, 2) the pitch component (1.1512e-4 by forward mode) reads 1.15123e-4 at h = 1e-3 and
+    1e-4, 1.15109e-4 at 1e-5 and 1.1408e-4 at 1e-6, where the noise is as large as the
+    tolerance (float64, jax 0.10.2 on an AMD EPYC host)."""
     f = jax.jit(lambda uu: problem.value(uu)[0])
     g = []
     for j in range(u.shape[0]):
