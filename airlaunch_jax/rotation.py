@@ -1,32 +1,73 @@
-"""Quaternion and frame helpers (scalar-first unit quaternions, body-to-carrier rotation)."""
+"""Quaternion and frame helpers (scalar-first unit quaternions, body-to-carrier rotation), and
+the small-vector assembly (`stack`, `cross`) the equations of motion use."""
+import os
+
 import jax.numpy as jnp
+
+# How a small vector is put together from its components (AIRLAUNCH_VECTOR_FORM, read once):
+# "stack" (jnp.stack, a concatenation in XLA) or "sum" (each component times a one-hot
+# constant, added: elementwise arithmetic that XLA can fuse with its neighbours, where a
+# concatenation ends a GPU kernel). Each assembled vector is exactly the stacked one in a
+# finite run (x * 1 = x, x * 0 = 0 and x + 0 = x; an infinite component would turn its zeros
+# to NaN, in a run already marked non-finite), but XLA fuses the neighbours differently, so a
+# whole flight agrees to rounding: 3e-13 in float64 on the default flight, identical in float32
+# on the CPU (tests hold it to 1e-9). `stack` reads it when a function is traced.
+VECTOR_FORM = os.environ.get("AIRLAUNCH_VECTOR_FORM", "stack")
+if VECTOR_FORM not in ("stack", "sum"):
+    raise ValueError(f"AIRLAUNCH_VECTOR_FORM = {VECTOR_FORM!r}: allowed 'stack' or 'sum'")
+
+
+def stack(parts, axis=-1):
+    """jnp.stack(parts, axis) in the form VECTOR_FORM names (the same values)."""
+    if VECTOR_FORM == "stack":
+        return jnp.stack(parts, axis=axis)
+    parts = jnp.broadcast_arrays(*parts)
+    n, nd = len(parts), parts[0].ndim + 1
+    ax = axis % nd
+    eye = jnp.eye(n, dtype=jnp.result_type(*parts))
+    shape = [1] * nd
+    shape[ax] = n
+    out = None
+    for i, p in enumerate(parts):
+        term = jnp.expand_dims(p, ax) * eye[i].reshape(shape)
+        out = term if out is None else out + term
+    return out
+
+
+def cross(a, b):
+    """a x b over the last axis (broadcast like jnp.cross, the same arithmetic), assembled on
+    that axis by `stack` (jnp.cross stacks on a new first axis and moves it: a transpose)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
 
 
 def quat_multiply(a, b):
     """Hamilton product a*b of scalar-first quaternions."""
     w1, x1, y1, z1 = a[0], a[1], a[2], a[3]
     w2, x2, y2, z2 = b[0], b[1], b[2], b[3]
-    return jnp.stack([
+    return stack([
         w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
         w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
         w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
+    ], 0)
 
 
 def quat_to_matrix(q):
     """Rotation matrix R with v_parent = R v_body."""
     w, x, y, z = q[0], q[1], q[2], q[3]
-    return jnp.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return stack([
+        stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], 0),
+        stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], 0),
+        stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], 0),
+    ], 0)
 
 
 def quat_derivative(q, omega_body):
     """dq/dt = q * (0, omega_body) / 2 for a body-frame angular velocity."""
-    return 0.5 * quat_multiply(q, jnp.concatenate([jnp.zeros(1, q.dtype), omega_body]))
+    w = omega_body
+    return 0.5 * quat_multiply(q, stack([jnp.zeros_like(w[0]), w[0], w[1], w[2]], 0))
 
 
 def quat_normalize(q):
@@ -54,7 +95,7 @@ def rotate(rot, v):
 
 def unrotate(rot, v):
     """rot.T @ v for v of shape (..., 3), elementwise (see `rotate`)."""
-    return jnp.stack([jnp.sum(v * rot[:, i], axis=-1) for i in range(3)], axis=-1)
+    return stack([jnp.sum(v * rot[:, i], axis=-1) for i in range(3)], -1)
 
 
 def dot(a, b):

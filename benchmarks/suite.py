@@ -38,7 +38,9 @@ import numpy as np
 
 import airlaunch_jax as aj
 from airlaunch_jax import montecarlo as mc
+from airlaunch_jax import rotation
 from airlaunch_jax.physics.contact import Gate
+from airlaunch_jax.sim import integrate
 from airlaunch_jax.sim.dynamics import derivatives
 from airlaunch_jax.sim.integrate import step
 from airlaunch_jax.sim.metrics import NAMES, metrics_of_running
@@ -68,6 +70,14 @@ def _log(row):
         with open(path, "a") as f:
             f.write(json.dumps(row, default=float) + "\n")
     return row
+
+
+def program_forms():
+    """The switches that change the compiled program but not its results (stage form, contact
+    branches, XLA's flags), so that rows of variants run side by side say which is which."""
+    return dict(stages=integrate.STAGES, mc_stages_unrolled=mc.mc_unroll_stages(),
+                contact_branches=integrate.CONTACT_BRANCHES, vector_form=rotation.VECTOR_FORM,
+                xla_flags=os.environ.get("XLA_FLAGS", ""))
 
 
 def _compiled(fn, *args):
@@ -389,7 +399,7 @@ def main(argv=None):
         _ROWS_FILE[:] = [os.path.join(args.out, "rows.jsonl")]
     dev = jax.devices()[0]
     info = dict(machine(), device=str(getattr(dev, "device_kind", dev.platform)))
-    _log(dict(machine=info))
+    _log(dict(machine=info, forms=program_forms()))
     rows = []
     for dtype in args.dtypes:
         jax.config.update("jax_enable_x64", dtype == "float64")

@@ -134,28 +134,35 @@ def test_batch_wide_gate_under_vmap_matches_single_runs(short):
 
 
 def test_step_is_public_and_its_tension_is_the_riser_tension():
+    """Every transform compiled: run op by op, the model's hundreds of operations each dispatch
+    alone, which took most of this test's time."""
     from airlaunch_jax.sim.dynamics import derivatives, riser_tension
     from airlaunch_jax.sim.trajectory import for_flight
     s = for_flight(S)
     x0 = initial_state(s)
     ip = x0.vehicle.position_m
-    x1, info = jax.jit(lambda x: al.step(x, 0.0, s.sim.dt_s, ip, s))(x0)
-    x2, info2 = jax.jit(lambda x: al.step(x, s.sim.dt_s, s.sim.dt_s, ip, s))(x1)
-    assert float(info2.tension_n) == pytest.approx(float(riser_tension(x1, s.sim.dt_s, s)), rel=1e-12)
-    assert float(derivatives(x1, s.sim.dt_s, ip, s)[1]) == pytest.approx(float(info2.tension_n), rel=1e-12)
+    dt = s.sim.dt_s
+    step_at = jax.jit(lambda x, t: al.step(x, t, dt, ip, s))       # one program for every call
+    x1, info = step_at(x0, 0.0)
+    x2, info2 = step_at(x1, dt)
+    assert float(info2.tension_n) == pytest.approx(float(jax.jit(riser_tension)(x1, dt, s)), rel=1e-12)
+    tension = jax.jit(lambda x, t: derivatives(x, t, ip, s)[1])(x1, dt)
+    assert float(tension) == pytest.approx(float(info2.tension_n), rel=1e-12)
     assert bool(info.gate.cradle)
-    # vmap over states and grad through a step
+    # vmap over states and a derivative through a step
     xs = jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), x0)
-    out, _ = jax.vmap(lambda x: al.step(x, 0.0, s.sim.dt_s, ip, s))(xs)
+    out, _ = jax.jit(jax.vmap(lambda x: al.step(x, 0.0, dt, ip, s)))(xs)
     np.testing.assert_array_equal(np.asarray(out.vehicle.position_m[1]), np.asarray(x1.vehicle.position_m))
-    def x_after(vx):
+
+    def moved(vx):
         v = x0.vehicle.velocity_mps.at[0].set(vx)
-        return al.step(dataclasses.replace(x0, vehicle=dataclasses.replace(x0.vehicle, velocity_mps=v)),
-                       0.0, s.sim.dt_s, ip, s)[0].vehicle.position_m[0]
-    g = float(jax.grad(x_after)(0.0))
+        return dataclasses.replace(x0, vehicle=dataclasses.replace(x0.vehicle, velocity_mps=v))
+    # forward mode, compiled (reverse mode through every step of a flight: test_gradients)
+    g = float(jax.jit(jax.jacfwd(lambda vx: al.step(moved(vx), 0.0, dt, ip, s)[0].vehicle.position_m[0]))(0.0))
     h = 1e-6        # well inside the 0.01 m/s creep speed over which rolling friction bends
-    fd = (float(x_after(h)) - float(x_after(-h))) / (2 * h)
-    assert 0.0 < g < s.sim.dt_s                     # the damped restraint holds the cradle back
+    x_after = lambda vx: float(step_at(moved(vx), 0.0)[0].vehicle.position_m[0])
+    fd = (x_after(h) - x_after(-h)) / (2 * h)
+    assert 0.0 < g < dt                     # the damped restraint holds the cradle back
     assert g == pytest.approx(fd, rel=1e-6)
 
 
@@ -185,6 +192,35 @@ def test_contact_branch_forms_give_the_same_flight(short, monkeypatch, branches)
         assert np.isclose(a, b, rtol=1e-9, atol=1e-9, equal_nan=True), (n, a, b)
 
 
+@pytest.mark.parametrize("form", ["stack", "sum"])
+def test_vector_assembly_equals_numpy_stack_and_cross(monkeypatch, form):
+    """`rotation.stack` and `rotation.cross` in either form: exactly jnp.stack and jnp.cross."""
+    from airlaunch_jax import rotation
+    monkeypatch.setattr(rotation, "VECTOR_FORM", form)
+    rng = np.random.default_rng(3)
+    a, b, c = (jnp.asarray(rng.normal(size=(5, 2))) for _ in range(3))
+    for axis in (0, 1, -1):
+        got, want = rotation.stack([a, b, c], axis), jnp.stack([a, b, c], axis=axis)
+        assert got.shape == want.shape and bool(jnp.all(got == want)), axis
+    u, v = jnp.asarray(rng.normal(size=(7, 3))), jnp.asarray(rng.normal(size=(3,)))
+    assert bool(jnp.all(jax.jit(rotation.cross)(u, v) == jnp.cross(u, v)))
+    assert rotation.stack([jnp.float32(1.0), jnp.float32(2.0)], 0).dtype == jnp.float32
+
+
+def test_vector_forms_give_the_same_flight(short, monkeypatch):
+    """The one-hot sums (AIRLAUNCH_VECTOR_FORM=sum, for the GPU's fusion) against jnp.stack: a
+    flight with contact, exit and ignition gives the same metrics."""
+    from airlaunch_jax import rotation
+    run = lambda: metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(short))
+    ref = run()
+    monkeypatch.setattr(rotation, "VECTOR_FORM", "sum")
+    other = run()
+    assert bool(ref.finite) and np.isfinite(float(ref.exit_time_s))
+    for n in NAMES:
+        a, b = float(getattr(other, n)), float(getattr(ref, n))
+        assert np.isclose(a, b, rtol=1e-9, atol=1e-9, equal_nan=True), (n, a, b)
+
+
 def test_square_root_checkpointing_gives_the_same_flight(short):
     assert sqrt_segments(1200) == 30 and sqrt_segments(700) in (25, 28)
     a = jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(short)
@@ -196,7 +232,8 @@ def test_square_root_checkpointing_gives_the_same_flight(short):
 
 @pytest.mark.parametrize("name, value", [("AIRLAUNCH_STAGES", "fast"), ("AIRLAUNCH_MC_STAGES", "fast"),
                                          ("AIRLAUNCH_STEP_UNROLL", "0"),
-                                         ("AIRLAUNCH_CONTACT_BRANCHES", "all")])
+                                         ("AIRLAUNCH_CONTACT_BRANCHES", "all"),
+                                         ("AIRLAUNCH_VECTOR_FORM", "concat")])
 def test_bad_compile_options_are_refused_with_their_value(name, value):
     import os
     import subprocess

@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 
 from ..atmosphere import G0_MPS2
-from ..rotation import dot
+from ..rotation import cross, dot, stack
 from ..smooth import compact_window, onset, ramp, safe_norm, smooth_max, smooth_min, smoothstep, step
 from . import vehicle_body
 
@@ -139,13 +139,13 @@ def sill_support(r: Rails, hold, drop=0.0, tip_radius=None):
     sigma = jnp.clip(sigma, 0.0, r.length)              # nearest point of the segment (ends included)
     pts = r.aft + sigma[:, None] * r.axis[None, :]
     u = pts[:, 1]                                       # nearest point on the axis: (0, u, -R)
-    vec = pts - jnp.stack([jnp.zeros_like(u), u, jnp.zeros_like(u) + z_axis], axis=-1)
+    vec = pts - stack([jnp.zeros_like(u), u, jnp.zeros_like(u) + z_axis], -1)
     dist = safe_norm(vec)
     normals = vec / dist[:, None]
     pen = rad - dist
     if tip_radius is not None:
         centre = r.aft + r.length * r.axis[None, :] + tip_radius * r.normal[None, :]
-        vec_t = centre - jnp.stack([jnp.zeros_like(u), centre[:, 1], jnp.zeros_like(u) + z_axis], axis=-1)
+        vec_t = centre - stack([jnp.zeros_like(u), centre[:, 1], jnp.zeros_like(u) + z_axis], -1)
         dist_t = safe_norm(vec_t)
         n_t = vec_t / dist_t[:, None]
         tip_pts = centre - tip_radius * n_t
@@ -206,7 +206,7 @@ def sliding_friction(v_t, fn, hold):
 
 
 def _point_velocity(pts, pos, vel, omega_c):
-    return vel + jnp.cross(omega_c, pts - pos)
+    return vel + cross(omega_c, pts - pos)
 
 
 def _normal_and_slip(points, normals, pos, vel, omega_c):
@@ -261,7 +261,7 @@ def skin_forces(pos, rot, vel, omega_c, vehicle, hold):
 
 
 def _resultant(forces, points, pos):
-    return jnp.sum(forces, axis=0), jnp.sum(jnp.cross(points - pos, forces), axis=0)
+    return jnp.sum(forces, axis=0), jnp.sum(cross(points - pos, forces), axis=0)
 
 
 def cradle_contact(pos, rot, vel, omega_c, vehicle, hold):

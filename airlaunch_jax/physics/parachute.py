@@ -15,6 +15,7 @@ moving with it is inertial and V is the canopy's velocity relative to the air.
 """
 import jax.numpy as jnp
 
+from ..rotation import cross
 from ..smooth import safe_norm
 
 
@@ -80,8 +81,8 @@ def kirchhoff_rates(chute, v_air_body, omega_b, force_b, moment_b, rho):
     i_rot = inertia_diag(chute) + a_rot
     p = m_lin * v_air_body           # dT/dV
     h = i_rot * omega_b              # dT/dw
-    v_dot = (force_b - jnp.cross(omega_b, p)) / m_lin
-    w_dot = (moment_b - jnp.cross(v_air_body, p) - jnp.cross(omega_b, h)) / i_rot
+    v_dot = (force_b - cross(omega_b, p)) / m_lin
+    w_dot = (moment_b - cross(v_air_body, p) - cross(omega_b, h)) / i_rot
     return v_dot, w_dot
 
 

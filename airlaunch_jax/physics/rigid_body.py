@@ -5,14 +5,14 @@ equations; e.g. Goldstein, Classical Mechanics, section 5.6).
 """
 import jax.numpy as jnp
 
-from ..rotation import unrotate
+from ..rotation import cross, unrotate
 
 
 def newton_euler(mass, inertia_diag, force_c, moment_c, rotation, omega_b):
     """Linear acceleration (carrier axes) and angular acceleration (body axes)."""
     accel = force_c / mass
     moment_b = unrotate(rotation, moment_c)
-    omega_dot = (moment_b - jnp.cross(omega_b, inertia_diag * omega_b)) / inertia_diag
+    omega_dot = (moment_b - cross(omega_b, inertia_diag * omega_b)) / inertia_diag
     return accel, omega_dot
 
 

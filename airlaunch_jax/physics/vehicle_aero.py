@@ -20,7 +20,7 @@ and w_c its crossflow part (|w_c| = |w| sin a, w_a = |w| cos a):
 import jax.numpy as jnp
 import numpy as np
 
-from ..rotation import rotate, unrotate
+from ..rotation import cross, rotate, stack, unrotate
 from ..smooth import safe_norm
 from . import vehicle_body, wake
 
@@ -73,7 +73,8 @@ def strip_geometry(vehicle):
 def strip_loads_body(w_body, rho, speed_of_sound, width, dx, d_area, eta, c_a0, s_ref):
     """Body-axis forces on each strip from its relative air velocity w_body, shape (n, 3)."""
     w_a = w_body[:, 0]
-    w_c = w_body.at[:, 0].set(0.0)
+    zero = jnp.zeros_like(w_a)
+    w_c = stack([zero, w_body[:, 1], w_body[:, 2]], -1)
     w_c_mag = safe_norm(w_c, eps=1e-6)
     w_mag = safe_norm(w_body, eps=1e-6)
     cos_half = jnp.sqrt(jnp.clip(0.5 * (1.0 + w_a / w_mag), 1e-9, 1.0))
@@ -81,7 +82,7 @@ def strip_loads_body(w_body, rho, speed_of_sound, width, dx, d_area, eta, c_a0, 
     potential = -(rho * w_a * cos_half * d_area)[:, None] * w_c
     viscous = -(0.5 * rho * eta * c_dn * width * dx * w_c_mag)[:, None] * w_c
     axial_total = -0.5 * rho * c_a0 * s_ref * jnp.mean(w_a * jnp.abs(w_a))
-    axial = jnp.zeros_like(w_body).at[:, 0].set(axial_total / w_body.shape[0])
+    axial = stack([zero + axial_total / w_body.shape[0], zero, zero], -1)
     return potential + viscous + axial
 
 
@@ -95,7 +96,7 @@ def air_loads(pos, rot, vel, omega_c, air, scenario, gust_c=None):
     x, dx, width, d_area = strip_geometry(vehicle)
     arms = x[:, None] * rot[:, 0][None, :]
     pts = pos + arms
-    v_pts = vel + jnp.cross(omega_c, arms)
+    v_pts = vel + cross(omega_c, arms)
     u_air = wake.air_velocity(pts, scenario.carrier, scenario.hold, aero, gust_c)
     w_body = unrotate(rot, v_pts - u_air)
     s_ref = jnp.pi * vehicle_body.radius(vehicle) ** 2
@@ -103,4 +104,4 @@ def air_loads(pos, rot, vel, omega_c, air, scenario, gust_c=None):
                               crossflow_factor(vehicle, aero), aero.axial_coefficient, s_ref)
     f_c = rotate(rot, f_body)
     # axial parts lie along the axis through the CG and add no moment
-    return jnp.sum(f_c, axis=0), jnp.sum(jnp.cross(arms, f_c), axis=0)
+    return jnp.sum(f_c, axis=0), jnp.sum(cross(arms, f_c), axis=0)

@@ -19,6 +19,7 @@ the model (None: this analytic one; a FittedWake: `physics.wake_field`).
 import jax.numpy as jnp
 
 from ..atmosphere import G0_MPS2, density
+from ..rotation import stack
 from ..smooth import soft_relu, window
 from . import frames, wake_field
 
@@ -56,7 +57,7 @@ def vortex_downwash(points, carrier):
         k = sense * gamma / (2.0 * jnp.pi * (r2 + rc2)) * semi_infinite
         u_y = u_y - k * dz
         u_z = u_z + k * dy
-    return jnp.stack([jnp.zeros_like(x), u_y, u_z], axis=-1)
+    return stack([jnp.zeros_like(x), u_y, u_z], -1)
 
 
 def air_velocity(points, carrier, hold, aero, gust_c=None):

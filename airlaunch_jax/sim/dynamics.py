@@ -7,7 +7,7 @@ import jax.numpy as jnp
 
 from ..atmosphere import air_data
 from ..physics import contact, frames, parachute, riser, rigid_body, vehicle_aero, vehicle_body
-from ..rotation import quat_derivative, quat_to_matrix, rotate, unrotate
+from ..rotation import cross, quat_derivative, quat_to_matrix, rotate, unrotate
 from ..scenario import ChuteModel
 from ..smooth import safe_norm
 from .state import BodyState, State
@@ -20,7 +20,7 @@ def vehicle_frame(vs):
 
 def nozzle_point(vs, rot, omega_c, vehicle):
     arm = rot[:, 0] * vehicle_body.nozzle_x(vehicle)
-    return vs.position_m + arm, vs.velocity_mps + jnp.cross(omega_c, arm)
+    return vs.position_m + arm, vs.velocity_mps + cross(omega_c, arm)
 
 
 def confluence_point(cs, chute):
@@ -51,7 +51,7 @@ def chute_loads(state, rot, omega_c, t, scenario, gust_c):
     if c.model == ChuteModel.SIMPLE:
         f_n = _simple_pull(c, p_n, v_n, u_inf, gust_c, t, carrier)
         rates = BodyState(jnp.zeros(3), jnp.zeros(4), jnp.zeros(3), jnp.zeros(3))
-        return f_n, jnp.cross(arm_n, f_n), rates, safe_norm(f_n, eps=0.0)
+        return f_n, cross(arm_n, f_n), rates, safe_norm(f_n, eps=0.0)
     rot_c, arm_c, p_conf, v_chute, v_conf = _canopy_kinematics(cs, c, u_inf)
     f_n, tension = riser.riser_force(p_n, v_n, p_conf, v_conf, c)
     rho = air_data(frames.altitude(cs.position_m, carrier)).density_kgpm3
@@ -59,10 +59,10 @@ def chute_loads(state, rot, omega_c, t, scenario, gust_c):
     f_aero, m_aero = parachute.aero_loads(c, v_gust_air, cs.angular_velocity_radps, rho, t, speed)
     f_riser_b = unrotate(rot_c, -f_n)
     f_b = f_aero + f_riser_b + unrotate(rot_c, c.mass_kg * frames.gravity(carrier))
-    m_b = m_aero + jnp.cross(jnp.array([1.0, 0.0, 0.0]) * parachute.line_length(c), f_riser_b)
+    m_b = m_aero + cross(jnp.array([1.0, 0.0, 0.0]) * parachute.line_length(c), f_riser_b)
     v_dot, w_dot = parachute.kirchhoff_rates(c, cs.velocity_mps, cs.angular_velocity_radps, f_b, m_b, rho)
     rates = BodyState(v_chute, quat_derivative(cs.quaternion, cs.angular_velocity_radps), v_dot, w_dot)
-    return f_n, jnp.cross(arm_n, f_n), rates, tension
+    return f_n, cross(arm_n, f_n), rates, tension
 
 
 def _canopy_kinematics(cs, chute, u_inf):
@@ -71,7 +71,7 @@ def _canopy_kinematics(cs, chute, u_inf):
     rot_c, arm_c, p_conf = confluence_point(cs, chute)
     omega_cc = rotate(rot_c, cs.angular_velocity_radps)
     v_chute = rotate(rot_c, cs.velocity_mps) + u_inf
-    return rot_c, arm_c, p_conf, v_chute, v_chute + jnp.cross(omega_cc, arm_c)
+    return rot_c, arm_c, p_conf, v_chute, v_chute + cross(omega_cc, arm_c)
 
 
 def _simple_pull(c, p_n, v_n, u_inf, gust_c, t, carrier):

@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 
 from ..physics import contact, frames, vehicle_body
-from ..rotation import quat_to_matrix, rotate
+from ..rotation import cross, quat_to_matrix, rotate, stack
 
 
 @jax.tree_util.register_dataclass
@@ -25,12 +25,12 @@ def observe(state, initial_pos, scenario) -> Observables:
     rot = quat_to_matrix(vs.quaternion)
     to_world = frames.carrier_to_world(carrier)
     nose_w = rotate(to_world, rot[:, 0])
-    nose_dot_w = rotate(to_world, jnp.cross(rotate(rot, vs.angular_velocity_radps), rot[:, 0]))
+    nose_dot_w = rotate(to_world, cross(rotate(rot, vs.angular_velocity_radps), rot[:, 0]))
     fwd, up = nose_w[0], nose_w[2]
     pitch = jnp.arctan2(up, fwd)
     pitch_rate = (fwd * nose_dot_w[2] - up * nose_dot_w[0]) / (fwd * fwd + up * up + 1e-12)
     x_aft, x_fwd, _, z_rail = vehicle_body.rail_ends(v)
-    front = vs.position_m + rotate(rot, jnp.stack([x_fwd, 0.0 * x_fwd, z_rail]))
+    front = vs.position_m + rotate(rot, stack([x_fwd, 0.0 * x_fwd, z_rail], 0))
     pos = vs.position_m
     return Observables(
         pitch_raw_rad=pitch,
