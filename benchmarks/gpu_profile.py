@@ -27,7 +27,6 @@ import jax.numpy as jnp
 
 import airlaunch_jax as aj
 from airlaunch_jax import montecarlo as mc
-from airlaunch_jax import rotation
 from airlaunch_jax.sim import integrate
 
 from . import hlo_stats, suite
@@ -103,9 +102,7 @@ def main(argv=None):
     steps = int(round(s.sim.duration_s / s.sim.dt_s))
     dev = jax.devices()[0]
     suite._log(dict(machine=dict(machine(), device=str(getattr(dev, "device_kind", dev.platform))),
-                     label=a.label, xla_flags=os.environ.get("XLA_FLAGS", ""),
-                     stages_unrolled=mc.mc_unroll_stages(), step_unroll=integrate.STEP_UNROLL,
-                     contact_branches=integrate.CONTACT_BRANCHES, vector_form=rotation.VECTOR_FORM))
+                     label=a.label, forms=suite.program_forms(), step_unroll=integrate.STEP_UNROLL))
     for block in sorted(set(a.blocks + [b for b in (a.hlo, a.trace) if b])):
         try:
             c, args, comp = compiled_block(block)

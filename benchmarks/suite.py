@@ -73,8 +73,9 @@ def _log(row):
 
 
 def program_forms():
-    """The switches that change the compiled program but not its results (stage form, contact
-    branches, XLA's flags), so that rows of variants run side by side say which is which."""
+    """The switches that change the compiled program but not its results (stage forms, contact
+    branches, vector form, XLA's flags), so that rows of variants run side by side say which is
+    which."""
     return dict(stages=integrate.STAGES, mc_stages_unrolled=mc.mc_unroll_stages(),
                 contact_branches=integrate.CONTACT_BRANCHES, vector_form=rotation.VECTOR_FORM,
                 xla_flags=os.environ.get("XLA_FLAGS", ""))

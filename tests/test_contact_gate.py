@@ -166,30 +166,36 @@ def test_step_is_public_and_its_tension_is_the_riser_tension():
     assert g == pytest.approx(fd, rel=1e-6)
 
 
+def _assert_same_flight(other, ref):
+    """Every metric of two forms of one flight equal to rounding (float64), on a flight that
+    has contact, exit and ignition."""
+    assert bool(ref.finite) and np.isfinite(float(ref.exit_time_s))
+    for n in NAMES:
+        a, b = float(getattr(other, n)), float(getattr(ref, n))
+        assert np.isclose(a, b, rtol=1e-9, atol=1e-9, equal_nan=True), (n, a, b)
+
+
 def test_unrolled_stages_give_the_same_flight(short):
     """The four RK4 stages written in line (the Monte Carlo's and an accelerator's form) against
     the stage loop, float64: the same arithmetic up to the order of the additions."""
     loop = metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0), unroll_stages=False))(short))
     unrolled = metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0), unroll_stages=True))(short))
-    assert bool(loop.finite) and np.isfinite(float(loop.exit_time_s))
-    for n in NAMES:
-        a, b = float(getattr(unrolled, n)), float(getattr(loop, n))
-        assert np.isclose(a, b, rtol=1e-9, atol=1e-9, equal_nan=True), (n, a, b)
+    _assert_same_flight(unrolled, loop)
 
 
-@pytest.mark.parametrize("branches", ["step", "none"])
-def test_contact_branch_forms_give_the_same_flight(short, monkeypatch, branches):
-    """One branch a step, or none (every contact group at every step), against the default's
-    branch per group: the skipped parts are exactly zero, so only rounding may differ."""
-    from airlaunch_jax.sim import integrate
+@pytest.mark.parametrize("module, name, value", [
+    ("airlaunch_jax.sim.integrate", "CONTACT_BRANCHES", "step"),
+    ("airlaunch_jax.sim.integrate", "CONTACT_BRANCHES", "none"),
+    ("airlaunch_jax.rotation", "VECTOR_FORM", "sum")])
+def test_compile_forms_give_the_same_flight(short, monkeypatch, module, name, value):
+    """Against the defaults: one contact branch a step, or none (every contact group at every
+    step; the skipped parts are exactly zero), and the small vectors summed from one-hot
+    constants instead of stacked (each vector exact): only rounding may differ."""
+    import importlib
     run = lambda: metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(short))
     ref = run()
-    monkeypatch.setattr(integrate, "CONTACT_BRANCHES", branches)
-    other = run()
-    assert bool(ref.finite) and np.isfinite(float(ref.exit_time_s))
-    for n in NAMES:
-        a, b = float(getattr(other, n)), float(getattr(ref, n))
-        assert np.isclose(a, b, rtol=1e-9, atol=1e-9, equal_nan=True), (n, a, b)
+    monkeypatch.setattr(importlib.import_module(module), name, value)
+    _assert_same_flight(run(), ref)
 
 
 @pytest.mark.parametrize("form", ["stack", "sum"])
@@ -205,20 +211,6 @@ def test_vector_assembly_equals_numpy_stack_and_cross(monkeypatch, form):
     u, v = jnp.asarray(rng.normal(size=(7, 3))), jnp.asarray(rng.normal(size=(3,)))
     assert bool(jnp.all(jax.jit(rotation.cross)(u, v) == jnp.cross(u, v)))
     assert rotation.stack([jnp.float32(1.0), jnp.float32(2.0)], 0).dtype == jnp.float32
-
-
-def test_vector_forms_give_the_same_flight(short, monkeypatch):
-    """The one-hot sums (AIRLAUNCH_VECTOR_FORM=sum, for the GPU's fusion) against jnp.stack: a
-    flight with contact, exit and ignition gives the same metrics."""
-    from airlaunch_jax import rotation
-    run = lambda: metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(short))
-    ref = run()
-    monkeypatch.setattr(rotation, "VECTOR_FORM", "sum")
-    other = run()
-    assert bool(ref.finite) and np.isfinite(float(ref.exit_time_s))
-    for n in NAMES:
-        a, b = float(getattr(other, n)), float(getattr(ref, n))
-        assert np.isclose(a, b, rtol=1e-9, atol=1e-9, equal_nan=True), (n, a, b)
 
 
 def test_square_root_checkpointing_gives_the_same_flight(short):
