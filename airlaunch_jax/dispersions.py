@@ -51,7 +51,15 @@ class Normal:
     std: float
 
     def sample(self, key, dtype):
-        return self.mean + self.std * jax.random.normal(key, (), dtype)
+        return self.draw(self.numbers(), key, dtype)
+
+    def numbers(self):
+        return (self.mean, self.std)
+
+    @staticmethod
+    def draw(numbers, key, dtype):
+        mean, std = numbers
+        return mean + std * jax.random.normal(key, (), dtype)
 
     def support(self):
         return self.mean - NORMAL_REACH_STD * self.std, self.mean + NORMAL_REACH_STD * self.std
@@ -73,9 +81,16 @@ class TruncatedNormal:
     hi: float
 
     def sample(self, key, dtype):
-        a = (self.lo - self.mean) / self.std
-        b = (self.hi - self.mean) / self.std
-        return self.mean + self.std * jax.random.truncated_normal(key, a, b, (), dtype)
+        return self.draw(self.numbers(), key, dtype)
+
+    def numbers(self):
+        # the standardised bounds in Python's float64, whether drawn with constants or arguments
+        return (self.mean, self.std, (self.lo - self.mean) / self.std, (self.hi - self.mean) / self.std)
+
+    @staticmethod
+    def draw(numbers, key, dtype):
+        mean, std, a, b = numbers
+        return mean + std * jax.random.truncated_normal(key, a, b, (), dtype)
 
     def support(self):
         return self.lo, self.hi
@@ -107,7 +122,15 @@ class Uniform:
     hi: float
 
     def sample(self, key, dtype):
-        return jax.random.uniform(key, (), dtype, minval=self.lo, maxval=self.hi)
+        return self.draw(self.numbers(), key, dtype)
+
+    def numbers(self):
+        return (self.lo, self.hi)
+
+    @staticmethod
+    def draw(numbers, key, dtype):
+        lo, hi = numbers
+        return jax.random.uniform(key, (), dtype, minval=lo, maxval=hi)
 
     def support(self):
         return self.lo, self.hi
@@ -127,7 +150,14 @@ class Fixed:
     value: float
 
     def sample(self, key, dtype):
-        return jnp.asarray(self.value, dtype)
+        return self.draw(self.numbers(), key, dtype)
+
+    def numbers(self):
+        return (self.value,)
+
+    @staticmethod
+    def draw(numbers, key, dtype):
+        return jnp.asarray(numbers[0], dtype)
 
     def support(self):
         return self.value, self.value
@@ -262,6 +292,17 @@ class Dispersions:
         """{path: value} for one sample's key (works under jit and vmap over keys)."""
         return {p: d.sample(jax.random.fold_in(key, path_salt(p)), dtype) for p, d in self.fields.items()}
 
+    @property
+    def structure(self):
+        """((path, distribution type), ...): what a program compiled by `sample_numbers` depends
+        on. The distributions' numbers are its arguments (`numbers`), so a new mean or spread
+        reuses the compiled program."""
+        return tuple((p, type(d)) for p, d in self.fields.items())
+
+    def numbers(self, dtype=jnp.float32):
+        """{path: the numbers its distribution draws with, as arrays of `dtype`}."""
+        return {p: tuple(jnp.asarray(v, dtype) for v in d.numbers()) for p, d in self.fields.items()}
+
     def apply(self, scenario, values):
         for p, v in values.items():
             scenario = set_path(scenario, p, v)
@@ -270,6 +311,14 @@ class Dispersions:
     def spreads(self):
         """{path: standard deviation} of each distribution (0 for Fixed)."""
         return {p: d.spread() for p, d in self.fields.items()}
+
+
+def sample_numbers(structure, numbers, key, dtype=jnp.float32):
+    """`Dispersions.sample` with the distributions' numbers as (traceable) arguments:
+    structure from `Dispersions.structure`, numbers from `Dispersions.numbers`. Draws the
+    same values as `sample` of those dispersions (the same operations on the same numbers
+    rounded to `dtype`)."""
+    return {p: cls.draw(numbers[p], jax.random.fold_in(key, path_salt(p)), dtype) for p, cls in structure}
 
 
 def dispersions_from_dict(data, where="dispersions"):

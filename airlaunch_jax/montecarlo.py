@@ -40,7 +40,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .dispersions import Dispersions, DispersionError, Fixed, describe, dispersions_to_toml, path_salt
+from .dispersions import (Dispersions, DispersionError, Fixed, describe, dispersions_to_toml, path_salt,
+                          sample_numbers)
 from .mc_plots import convergence_points, wilson_interval   # Wilson, JASA 22 (1927); no jax there
 from .scenario_toml import scenario_to_toml
 from .sim import integrate
@@ -183,32 +184,35 @@ _BATCH = {}
 
 def _batch_fn(dispersions, block):
     """The program one device runs on its share of a chunk: its indices in blocks of `block`
-    samples, one `vmap` per block in a loop.
+    samples, one `vmap` per block in a loop; called as fn(idx, seed, base, numbers, n_blocks)
+    with numbers = `dispersions.numbers(dtype)`.
 
     Every device runs this same single-device program (`_run_chunk`), and every sample is
     computed by the same block inside it, whatever the chunk size or the number of devices,
     so its result is bitwise the same. (An SPMD program partitioned over the devices by XLA,
     `shard_map` or `pmap`, is fused differently from the one-device program and changes the
-    last bits of some metrics.) Cached per (dispersions, block, `mc_unroll_stages()`,
-    `sim.integrate.CONTACT_BRANCHES`)."""
+    last bits of some metrics.) Cached per (`dispersions.structure`, block,
+    `mc_unroll_stages()`, `sim.integrate.CONTACT_BRANCHES`): the base scenario and the
+    distributions' numbers are arguments, so a run with other values reuses the program."""
     unroll = mc_unroll_stages()
-    cache_key = (dispersions, block, unroll, integrate.CONTACT_BRANCHES)
+    structure = dispersions.structure
+    cache_key = (structure, block, unroll, integrate.CONTACT_BRANCHES)
     if cache_key not in _BATCH:
-        def one(i, seed, base):
+        def one(i, seed, base, numbers):
             key = sample_key(seed, i)
-            values = dispersions.sample(key, _float_dtype())
+            values = sample_numbers(structure, numbers, key, _float_dtype())
             return values, run_sample(base, dispersions, values, key, BATCH_AXIS, unroll)
-        vone = jax.vmap(one, in_axes=(0, None, None), axis_name=BATCH_AXIS)
+        vone = jax.vmap(one, in_axes=(0, None, None, None), axis_name=BATCH_AXIS)
 
-        def local(idx, seed, base, n_blocks):
+        def local(idx, seed, base, numbers, n_blocks):
             # a loop over blocks whose trip count XLA cannot see: it is never unrolled or
             # removed (a one-trip loop would be, and its body compiled differently)
             blocks = idx.reshape(-1, block)
-            shapes = jax.eval_shape(vone, blocks[0], seed, base)
+            shapes = jax.eval_shape(vone, blocks[0], seed, base, numbers)
             out0 = jax.tree_util.tree_map(lambda a: jnp.zeros((blocks.shape[0],) + a.shape, a.dtype), shapes)
 
             def body(j, out):
-                res = vone(blocks[j], seed, base)
+                res = vone(blocks[j], seed, base, numbers)
                 return jax.tree_util.tree_map(lambda o, r: jax.lax.dynamic_update_index_in_dim(o, r, j, 0),
                                               out, res)
             out = jax.lax.fori_loop(0, n_blocks, body, out0)
@@ -775,7 +779,8 @@ def monte_carlo(scenario, dispersions: Dispersions, n: int, seed: int = 0, out=N
     n_chunks = -(-n // chunk_size)
     fn = _batch_fn(dispersions, block)
     pool = ThreadPoolExecutor(max_workers=n_dev)
-    placed = _on_devices(devices, np.asarray(seed, np.uint32), scenario, np.asarray(blocks_needed, np.int32))
+    placed = _on_devices(devices, np.asarray(seed, np.uint32), scenario, dispersions.numbers(_float_dtype()),
+                         np.asarray(blocks_needed, np.int32))
     show = _progress_printer(progress)
     successes = 0
     counted = 0

@@ -37,8 +37,9 @@ def compiled_block(block):
     base, disp = aj.default_scenario(), aj.default_dispersions()
     idx = jnp.arange(block, dtype=jnp.int32)
     t0 = time.perf_counter()
-    c = mc._batch_fn(disp, block).lower(idx, 0, base, 1).compile()
-    return c, (idx, 0, base, 1), time.perf_counter() - t0
+    args = (idx, 0, base, disp.numbers(mc._float_dtype()), 1)
+    c = mc._batch_fn(disp, block).lower(*args).compile()
+    return c, args, time.perf_counter() - t0
 
 
 def time_block(c, args):

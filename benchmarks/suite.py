@@ -181,6 +181,7 @@ def bench_batch(n, dtype, block=None, reps=1):
     per_chunk = min(n, block * max(1, 65536 // block))
     per_chunk -= per_chunk % block
     fn = mc._batch_fn(disp, block)
+    numbers = disp.numbers(mc._float_dtype())
     seed = 0
 
     def run_all(first=False):
@@ -189,7 +190,7 @@ def bench_batch(n, dtype, block=None, reps=1):
             m = min(per_chunk, n - lo)
             m_pad = -(-m // block) * block
             idx = jnp.arange(lo, lo + m_pad, dtype=jnp.int32)
-            _, met = fn(idx, seed, base, m_pad // block)
+            _, met = fn(idx, seed, base, numbers, m_pad // block)
             outs.append(np.asarray(met.ignition_pitch_deg)[:m])
             if first and t_first is None:
                 t_first = time.perf_counter()

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as aj
-from airlaunch_jax.dispersions import Dispersions, Normal, Uniform, default_dispersions
-from airlaunch_jax.montecarlo import (MonteCarloError, SuccessCriteria, failure_drivers, load_head,
+from airlaunch_jax.dispersions import Dispersions, Normal, TruncatedNormal, Uniform, default_dispersions
+from airlaunch_jax.montecarlo import (MonteCarloError, _batch_fn, SuccessCriteria, failure_drivers, load_head,
                                       load_result, monte_carlo, report_markdown, run_sample, sample_inputs,
                                       sample_key, spearman, summarise, write_report)
 from airlaunch_jax.sim.metrics import NAMES
@@ -70,6 +70,39 @@ def test_sample_i_is_its_own_draw(reference):
         m = jax.jit(run_sample, static_argnums=1)(SHORT, DISP, values, sample_key(11, i))
         assert np.isclose(float(m.max_pitch_rate_dps), reference.metrics.max_pitch_rate_dps[i],
                           rtol=1e-9, atol=1e-9)
+
+
+def test_new_numbers_reuse_the_program_and_are_the_ones_drawn(reference):
+    """Dispersions of the same structure with other numbers (a shifted normal, a truncated
+    normal moved inside its bounds, a uniform) run through the program already compiled for
+    the reference, and its draws are those of the new numbers, not the old."""
+    fields = dict(DISP.fields)
+    fields["chute.drag_area_m2"] = Normal(4.7, 0.15)
+    fields["vehicle.cg_from_nozzle_fraction"] = TruncatedNormal(0.43, 0.005, 0.42, 0.44)
+    fields["hold.friction_coefficient"] = Uniform(0.015, 0.025)
+    moved = Dispersions(fields, DISP.sources)
+    assert moved.structure == DISP.structure and moved != DISP
+    fn = _batch_fn(DISP, 64)
+    assert _batch_fn(moved, 64) is fn
+    compiled = fn._cache_size()
+    r = monte_carlo(SHORT, moved, 64, seed=11, chunk_size=64, progress=False)
+    assert fn._cache_size() == compiled
+    for i in (0, 63):
+        new = sample_inputs(moved, 11, i, jax.numpy.float64)
+        old = sample_inputs(DISP, 11, i, jax.numpy.float64)
+        for p in ("chute.drag_area_m2", "vehicle.cg_from_nozzle_fraction", "hold.friction_coefficient"):
+            assert float(new[p]) == pytest.approx(float(r.inputs[p][i]), rel=1e-14), (p, i)
+            assert float(new[p]) != float(old[p]), (p, i)
+        assert 0.42 <= float(r.inputs["vehicle.cg_from_nozzle_fraction"][i]) <= 0.44
+        assert 0.015 <= float(r.inputs["hold.friction_coefficient"][i]) <= 0.025
+    # the fields whose numbers did not change draw what the reference drew
+    same = [p for p in DISP.paths if fields[p] == DISP.fields[p]]
+    assert same
+    for p in same:
+        np.testing.assert_array_equal(r.inputs[p], reference.inputs[p][:64])
+    # another structure is another program
+    fewer = Dispersions({p: d for p, d in fields.items() if p != "chute.drag_area_m2"})
+    assert _batch_fn(fewer, 64) is not fn
 
 
 _FOUR_DEVICES = r"""
