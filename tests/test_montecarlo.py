@@ -105,7 +105,7 @@ def test_new_numbers_reuse_the_program_and_are_the_ones_drawn(reference):
     assert _batch_fn(fewer, 64) is not fn
 
 
-_FOUR_DEVICES = r"""
+_TWO_DEVICES = r"""
 import os, sys, json, dataclasses
 import jax
 jax.config.update("jax_enable_x64", True)
@@ -113,7 +113,7 @@ import numpy as np
 import airlaunch_jax as aj
 from airlaunch_jax.dispersions import default_dispersions
 from airlaunch_jax.montecarlo import monte_carlo
-assert len(jax.devices()) == 4, jax.devices()
+assert len(jax.devices()) == 2, jax.devices()
 b = aj.default_scenario()
 s = dataclasses.replace(b, sim=dataclasses.replace(b.sim, duration_s=0.5))
 r = monte_carlo(s, default_dispersions(), 1000, seed=11, chunk_size=1000, progress=False)
@@ -122,11 +122,14 @@ np.savez(sys.argv[1], index=r.index, **{"input." + k: v for k, v in r.inputs.ite
 """
 
 
-def test_four_devices_give_the_same_per_sample_results(reference, tmp_path):
-    """Indices, inputs, metrics and flags bitwise those of one device, at another chunk size."""
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
-    out = tmp_path / "four.npz"
-    subprocess.run([sys.executable, "-c", _FOUR_DEVICES, str(out)], check=True, env=env, cwd=ROOT,
+def test_two_devices_give_the_same_per_sample_results(reference, tmp_path):
+    """Indices, inputs, metrics and flags bitwise those of one device, at another chunk size:
+    the chunk of 1,000 samples, padded to 1,024, goes 512 to each device, in blocks of 64.
+    (Every device compiles its own program, so two devices cost half of four: 46
+    against 97 s on 2 CPU cores; the split is the same code for any count.)"""
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    out = tmp_path / "two.npz"
+    subprocess.run([sys.executable, "-c", _TWO_DEVICES, str(out)], check=True, env=env, cwd=ROOT,
                    timeout=300)
     four = dict(np.load(out))
     _assert_same_table(_table(reference), four)
