@@ -8,7 +8,7 @@ Prints one JSON line per measurement and, with --out, writes a Markdown table.
 With --mjx, the same single run and batches in MuJoCo MJX (`airlaunch_jax.mjx`: MJX's
 mechanics with the simulator's loads, 1 ms steps), rows "mjx single" and "mjx batch N": the
 MuJoCo row, on whatever device JAX runs on. With --probe DIR, a baseline script found there (a minimal 6-DOF body with penalty
-contact and a point-mass parachute) is run in the same session as a subprocess, so the
+contact and a point-mass parachute) is run in the same invocation as a subprocess, so the
 ratio between the two holds on a noisy machine.
 
     python -m benchmarks.bench_simulate --batch 64 1024 --out results/benchmark_cpu.md
