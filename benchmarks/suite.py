@@ -20,7 +20,7 @@ Sections (each row names what it measured; the machine heads the table):
   that evaluate contact in a default flight, and the FLOP/s that the batch rows reach;
 - mjx N: MuJoCo MJX (`airlaunch_jax.mjx`, MuJoCo's mechanics with the simulator's loads,
   1 ms steps) at batch N, simulated seconds per wall second against the project's;
-- probe: an outside baseline script run as a subprocess in the same session (--probe).
+- probe: an outside baseline script run as a subprocess in the same invocation (--probe).
 
 Ratios between rows of one run hold on a noisy machine; absolute times only from the GPU.
 """
