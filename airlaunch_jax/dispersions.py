@@ -45,13 +45,18 @@ class DispersionError(ScenarioError):
 
 # ---------------------------------------------------------------- distributions
 
-@dataclass(frozen=True)
-class Normal:
-    mean: float
-    std: float
+class _Drawn:
+    """A distribution draws from its numbers (`numbers()`, host floats) with `draw`, a static
+    method that takes them as constants or as traced arguments alike (`sample_numbers`)."""
 
     def sample(self, key, dtype):
         return self.draw(self.numbers(), key, dtype)
+
+
+@dataclass(frozen=True)
+class Normal(_Drawn):
+    mean: float
+    std: float
 
     def numbers(self):
         return (self.mean, self.std)
@@ -74,14 +79,11 @@ class Normal:
 
 
 @dataclass(frozen=True)
-class TruncatedNormal:
+class TruncatedNormal(_Drawn):
     mean: float
     std: float
     lo: float
     hi: float
-
-    def sample(self, key, dtype):
-        return self.draw(self.numbers(), key, dtype)
 
     def numbers(self):
         # the standardised bounds in Python's float64, whether drawn with constants or arguments
@@ -117,12 +119,9 @@ class TruncatedNormal:
 
 
 @dataclass(frozen=True)
-class Uniform:
+class Uniform(_Drawn):
     lo: float
     hi: float
-
-    def sample(self, key, dtype):
-        return self.draw(self.numbers(), key, dtype)
 
     def numbers(self):
         return (self.lo, self.hi)
@@ -146,11 +145,8 @@ class Uniform:
 
 
 @dataclass(frozen=True)
-class Fixed:
+class Fixed(_Drawn):
     value: float
-
-    def sample(self, key, dtype):
-        return self.draw(self.numbers(), key, dtype)
 
     def numbers(self):
         return (self.value,)
@@ -290,7 +286,7 @@ class Dispersions:
 
     def sample(self, key, dtype=jnp.float32):
         """{path: value} for one sample's key (works under jit and vmap over keys)."""
-        return {p: d.sample(jax.random.fold_in(key, path_salt(p)), dtype) for p, d in self.fields.items()}
+        return sample_numbers(self.structure, {p: d.numbers() for p, d in self.fields.items()}, key, dtype)
 
     @property
     def structure(self):

@@ -201,6 +201,7 @@ def _batch_fn(dispersions, block):
         def one(i, seed, base, numbers):
             key = sample_key(seed, i)
             values = sample_numbers(structure, numbers, key, _float_dtype())
+            # `apply` reads only the paths, which the structure fixes, not the numbers
             return values, run_sample(base, dispersions, values, key, BATCH_AXIS, unroll)
         vone = jax.vmap(one, in_axes=(0, None, None, None), axis_name=BATCH_AXIS)
 
