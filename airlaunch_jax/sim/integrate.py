@@ -8,6 +8,7 @@ The running reductions see every step: crossing times are located by linear inte
 inside the step where a signal changes sign, so they vary continuously with the parameters
 (differentiable almost everywhere).
 """
+import dataclasses
 import os
 from dataclasses import dataclass
 
@@ -24,6 +25,35 @@ from .state import BodyState, State
 
 def _axpy(a, x, y):
     return jax.tree_util.tree_map(lambda xi, yi: yi + a * xi, x, y)
+
+
+# Loops whose carries start as constants. Under `jax.vmap` and `jax.jvp`, `lax.scan` (and the
+# `fori_loop` of the stages) finds which carries are batched, or have non-zero tangents, by a
+# fixpoint: it transforms its whole body again for every round in which a carry that started
+# unbatched (a zero, a False) comes out batched, and the loops nest three deep (samples, steps,
+# stages). Starting such carries from an exact zero that depends on the inputs makes the first
+# round the last. It changes no value (x + 0 = x; a non-finite input gives a zero too) and no
+# compiled program's size; it takes the trace of a forward-mode Jacobian of a vmapped flight
+# from 10 rounds of the body to 2 (benchmarks/RESULTS.md, "Tracing").
+def _exact_zero(tree, dtype):
+    """0 of `dtype` that depends on every floating leaf of `tree` (batched where one is)."""
+    zero = jnp.zeros((), dtype)
+    for leaf in jax.tree_util.tree_leaves(tree):
+        leaf = jnp.asarray(leaf)
+        if jnp.issubdtype(leaf.dtype, jnp.floating):
+            zero = zero + jnp.sum(jnp.where(jnp.isfinite(leaf), leaf, 0) * 0).astype(dtype)
+    return zero
+
+
+def _like_inputs(tree, zero):
+    """`tree` with `zero` added to its floating leaves and or-ed into its boolean ones."""
+    def one(leaf):
+        if jnp.issubdtype(leaf.dtype, jnp.floating):
+            return leaf + zero.astype(leaf.dtype)
+        if leaf.dtype == jnp.bool_:
+            return leaf | (zero != 0)
+        return leaf
+    return jax.tree_util.tree_map(one, tree)
 
 
 # classic RK4 tableau: stage i evaluates at t + C[i] dt from y + A[i] dt k_{i-1}, weights B
@@ -122,8 +152,11 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contac
             k, tension_i = derivatives(y, t + c[i] * dt, initial_pos, scenario, g, gate_used)
             acc = jax.tree_util.tree_map(lambda s_, k_: s_ + b[i] * k_, acc, k)
             return acc, k, jnp.where(i == 0, tension_i, tension)
-        zeros = jax.tree_util.tree_map(jnp.zeros_like, state)
-        incr, _, tension = jax.lax.fori_loop(0, 4, stage, (zeros, zeros, jnp.zeros((), g0.dtype)),
+        # zeros that follow the state's batching and tangents (`_exact_zero`); one scalar of it
+        p0 = state.vehicle.position_m[0]
+        z = jnp.where(jnp.isfinite(p0), p0, 0) * 0
+        zeros = jax.tree_util.tree_map(lambda s_: jnp.zeros_like(s_) + z.astype(s_.dtype), state)
+        incr, _, tension = jax.lax.fori_loop(0, 4, stage, (zeros, zeros, z.astype(g0.dtype)),
                                              unroll=_unrolled(unroll_stages))
         return incr, tension
     # a step clear of the hold traces no contact at all; inside, each group has its own branch
@@ -264,7 +297,10 @@ def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, rem
         state, run, obs, i = carry        # obs: already computed for this state by the last step
         return carry, (state, obs, run.pitch_rad, riser_tension(state, i * dt, scenario, g[1][-1]))
 
-    carry0 = (state0, run0, obs0, jnp.zeros((), dtype=jnp.int32))
+    # every carry but the clock and the step count starts as a function of the inputs (`_exact_zero`)
+    zero = _exact_zero((state0, scenario, gusts), initial_pos.dtype)
+    state_r, run_r, obs_r = _like_inputs((state0, dataclasses.replace(run0, t_s=None), obs0), zero)
+    carry0 = (state_r, dataclasses.replace(run_r, t_s=run0.t_s), obs_r, jnp.zeros((), dtype=jnp.int32))
     body = jax.checkpoint(one_sample) if remat else one_sample
     (state, run, _, _), samples = jax.lax.scan(body, carry0, (g_start, g_end), length=n_samples)
     if not save:
