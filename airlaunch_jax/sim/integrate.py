@@ -32,11 +32,12 @@ def _axpy(a, x, y):
 # fixpoint: it transforms its whole body again for every round in which a carry that started
 # unbatched (a zero, a False) comes out batched, and the loops nest three deep (samples, steps,
 # stages). Starting such carries from an exact zero that depends on the inputs makes the first
-# round the last. It changes no value (x + 0 = x; a non-finite input gives a zero too) and no
+# round the last. It changes no value (x - (+0) = x; a non-finite input gives +0 too) and no
 # compiled program's size; it takes the trace of a forward-mode Jacobian of a vmapped flight
 # from 10 rounds of the body to 2 (benchmarks/RESULTS.md, "Tracing").
 def _exact_zero(tree, dtype):
-    """0 of `dtype` that depends on every floating leaf of `tree` (batched where one is)."""
+    """+0 of `dtype` that depends on every floating leaf of `tree` (batched where one is, with
+    a tangent where one has). Each term is +0 or -0, and +0 + (-0) = +0, so the sum stays +0."""
     zero = jnp.zeros((), dtype)
     for leaf in jax.tree_util.tree_leaves(tree):
         leaf = jnp.asarray(leaf)
@@ -46,10 +47,11 @@ def _exact_zero(tree, dtype):
 
 
 def _like_inputs(tree, zero):
-    """`tree` with `zero` added to its floating leaves and or-ed into its boolean ones."""
+    """`tree` with the +0 `zero` subtracted from its floating leaves (x - (+0) is x for every x,
+    -0 and NaN included, where x + 0 would turn -0 into +0) and or-ed into its boolean ones."""
     def one(leaf):
         if jnp.issubdtype(leaf.dtype, jnp.floating):
-            return leaf + zero.astype(leaf.dtype)
+            return leaf - zero.astype(leaf.dtype)
         if leaf.dtype == jnp.bool_:
             return leaf | (zero != 0)
         return leaf
@@ -153,8 +155,7 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contac
             acc = jax.tree_util.tree_map(lambda s_, k_: s_ + b[i] * k_, acc, k)
             return acc, k, jnp.where(i == 0, tension_i, tension)
         # zeros that follow the state's batching and tangents (`_exact_zero`); one scalar of it
-        p0 = state.vehicle.position_m[0]
-        z = jnp.where(jnp.isfinite(p0), p0, 0) * 0
+        z = _exact_zero(state.vehicle.position_m[0], g0.dtype)
         zeros = jax.tree_util.tree_map(lambda s_: jnp.zeros_like(s_) + z.astype(s_.dtype), state)
         incr, _, tension = jax.lax.fori_loop(0, 4, stage, (zeros, zeros, z.astype(g0.dtype)),
                                              unroll=_unrolled(unroll_stages))
