@@ -26,21 +26,6 @@ if os.environ.get(_CACHE_ENV) != "off":
 jax.config.update("jax_enable_x64", True)
 
 
-# The files that compile the most run first. The two workers take whole files (`--dist
-# loadfile`) in this order (`--no-loadscope-reorder`; xdist's own order, by the number of tests,
-# put the notebooks, seven tests and the longest file, near the end, with one worker idle while
-# the other ran them). Longest first, the small files fill the end on both. Measured per file on
-# the 2-core CI machine (seconds of test time, README "Tests"); the other files keep their order.
-_LONGEST_FIRST = ("test_notebooks.py", "test_montecarlo.py", "test_contact_gate.py",
-                  "test_optimise.py", "test_gradients.py", "test_wake_field.py", "test_float32.py",
-                  "test_mjx.py")
-
-
-def pytest_collection_modifyitems(session, config, items):
-    rank = {name: i for i, name in enumerate(_LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
-
-
 def pytest_unconfigure(config):
     if _OWN_CACHE is not None and not hasattr(config, "workerinput"):
         shutil.rmtree(_OWN_CACHE, ignore_errors=True)
