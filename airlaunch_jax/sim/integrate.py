@@ -32,9 +32,9 @@ def _axpy(a, x, y):
 # fixpoint: it transforms its whole body again for every round in which a carry that started
 # unbatched (a zero, a False) comes out batched, and the loops nest three deep (samples, steps,
 # stages). Starting such carries from an exact zero that depends on the inputs makes the first
-# round the last. It changes no value (x - (+0) = x; a non-finite input gives +0 too) and no
-# compiled program's size; it takes the trace of a forward-mode Jacobian of a vmapped flight
-# from 10 rounds of the body to 2 (benchmarks/RESULTS.md, "Tracing").
+# round the last. It changes no value (x - (+0) = x; a non-finite input gives +0 too); it takes
+# the trace of a forward-mode Jacobian of a vmapped flight from 10 rounds of the body to 2, and
+# XLA's compile time stayed as it was (benchmarks/RESULTS.md, "Tracing").
 def _exact_zero(tree, dtype):
     """+0 of `dtype` that depends on every floating leaf of `tree` (batched where one is, with
     a tangent where one has). Each term is +0 or -0, and +0 + (-0) = +0, so the sum stays +0."""
