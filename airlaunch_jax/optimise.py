@@ -14,6 +14,7 @@ many. The run stops when the projected gradient (dL/dx times each variable's ran
 components that push a variable sitting at a bound out of it removed) and the last step (as
 fractions of each variable's range) are both small, or after `steps`.
 """
+import collections
 import dataclasses
 import math
 import sys
@@ -24,8 +25,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .dispersions import Dispersions, Fixed, Normal, TruncatedNormal, Uniform, _field_meta, get_path, set_path
+from . import rotation
+from .dispersions import (Dispersions, Fixed, Normal, TruncatedNormal, Uniform, _field_meta, get_path,
+                          sample_numbers, set_path)
 from .montecarlo import SuccessCriteria, sample_key, TURBULENCE_SALT
+from .sim import integrate
 from .sim.metrics import metrics_of_running
 from .sim.trajectory import run_to_end
 from .smooth import ramp
@@ -194,17 +198,32 @@ class Problem:
     segments: int | None = None          # checkpointed segments (reverse mode); None: one scan
 
     def design(self, x):
-        s = self.scenario
-        for j, p in enumerate(self.paths):
-            s = set_path(s, p, x[j])
-        return s
+        return _design(self.scenario, self.paths, x)
 
-    def _samples(self, dtype):
-        """Fixed dispersed draws (common random numbers) and each sample's gust key."""
-        idx = jnp.arange(self.n_samples)
-        keys = jax.vmap(lambda i: sample_key(self.seed, i))(idx)
-        values = jax.vmap(lambda k: self.dispersions.sample(k, dtype))(keys)
-        return values, keys
+    def spec(self):
+        """What a compiled program of this problem depends on (hashable): the paths, the
+        dispersions' structure, the sample count, the criteria and constraint constants, the
+        segments and the step's compile options. Everything else is in `data()`."""
+        structure = None if self.dispersions is None else self.dispersions.structure
+        return (self.paths, structure, self.n_samples, self.criteria, self.chance_weight,
+                self.max_failure_probability, self.segments, integrate.STAGES,
+                integrate.CONTACT_BRANCHES, rotation.VECTOR_FORM)
+
+    def data(self):
+        """The problem's numbers, the arguments of its compiled programs: the bounds, the
+        objective, the seed and the dispersions' numbers and centres (Python floats, so that
+        they are typed as the constants they replace). The base scenario is not among them:
+        its numbers stay constants of the program (`_program`)."""
+        lo = np.array([b[0] for b in self.bounds])
+        hi = np.array([b[1] for b in self.bounds])
+        objective = tuple(getattr(self.objective, f.name) for f in dataclasses.fields(Objective))
+        if self.dispersions is None:
+            numbers, centres = None, None
+        else:
+            numbers = {p: d.numbers() for p, d in self.dispersions.fields.items()}
+            centres = {p: _centre(d) for p, d in self.dispersions.fields.items()}
+        return {"lo": lo, "hi": hi, "objective": objective, "seed": self.seed, "numbers": numbers,
+                "centres": centres, "carrier_altitude_m": self.scenario.carrier.altitude_m}
 
     def nominal_metrics(self, u):
         x = _to_x(u, self.bounds)
@@ -213,42 +232,113 @@ class Problem:
 
     def value(self, u):
         """(loss, aux) at u; aux has x and, robust, the smooth failure probability."""
-        x = _to_x(u, self.bounds)
-        if self.dispersions is None:
-            m = self.nominal_metrics(u)
-            return loss(m, self.objective, self.scenario.carrier.altitude_m), {"x": x, "metrics": m}
-        values, keys = self._samples(u.dtype)
-        centres = {p: _centre(d) for p, d in self.dispersions.fields.items()}
+        return _value(self.spec(), self.scenario, u, self.data())
 
-        def one(vals, key):
-            s = self.design(x)
-            for p, v in vals.items():
-                if p in self.paths:            # a dispersed design variable scatters about the design
-                    j = self.paths.index(p)
-                    v = x[j] + (v - centres[p])
-                s = set_path(s, p, v)
-            m = metrics_of_running(run_to_end(s, jax.random.fold_in(key, TURBULENCE_SALT), segments=self.segments,
-                                              axis_name="samples"))
-            return loss(m, self.objective, s.carrier.altitude_m), self.criteria.margin(m), m
-        losses, margins, ms = jax.vmap(one, axis_name="samples")(values, keys)
-        p_fail = jnp.mean(jax.nn.sigmoid(-margins / 0.05))
-        over = ramp(p_fail - self.max_failure_probability, 0.01)
-        total = jnp.mean(losses) + self.chance_weight * over
-        return total, {"x": x, "p_fail_smooth": p_fail, "mean_loss": jnp.mean(losses)}
+
+def _design(scenario, paths, x):
+    s = scenario
+    for j, p in enumerate(paths):
+        s = set_path(s, p, x[j])
+    return s
+
+
+def _value(spec, base, u, data):
+    """Problem.value as a function of its spec (static), its base scenario and its numbers
+    (`Problem.data`)."""
+    paths, structure, n_samples, criteria, chance_weight, max_failure, segments = spec[:7]
+    x = data["lo"] + (data["hi"] - data["lo"]) * jax.nn.sigmoid(u)
+    objective = Objective(*data["objective"])
+    if structure is None:
+        m = metrics_of_running(run_to_end(_design(base, paths, x), jax.random.key(0), segments=segments))
+        return loss(m, objective, data["carrier_altitude_m"]), {"x": x, "metrics": m}
+    # fixed dispersed draws (common random numbers) and each sample's gust key
+    keys = jax.vmap(lambda i: sample_key(data["seed"], i))(jnp.arange(n_samples))
+    values = jax.vmap(lambda k: sample_numbers(structure, data["numbers"], k, u.dtype))(keys)
+    centres = data["centres"]
+
+    def one(vals, key):
+        s = _design(base, paths, x)
+        for p, v in vals.items():
+            if p in paths:                 # a dispersed design variable scatters about the design
+                j = paths.index(p)
+                v = x[j] + (v - centres[p])
+            s = set_path(s, p, v)
+        m = metrics_of_running(run_to_end(s, jax.random.fold_in(key, TURBULENCE_SALT), segments=segments,
+                                          axis_name="samples"))
+        return loss(m, objective, s.carrier.altitude_m), criteria.margin(m), m
+    losses, margins, ms = jax.vmap(one, axis_name="samples")(values, keys)
+    p_fail = jnp.mean(jax.nn.sigmoid(-margins / 0.05))
+    over = ramp(p_fail - max_failure, 0.01)
+    total = jnp.mean(losses) + chance_weight * over
+    return total, {"x": x, "p_fail_smooth": p_fail, "mean_loss": jnp.mean(losses)}
+
+
+# Compiled programs, per (spec, what, base scenario), the last _KEEP of them. The problem's
+# numbers (`Problem.data`) are arguments, so another start point, other bounds, another
+# objective or other dispersion numbers reuse a program. The base scenario's numbers are
+# constants of the program: as arguments (measured, default flight, float32, jacfwd of the
+# nominal loss, 2-core CPU) the program compiled 15 % slower and ran 10-20 % slower, since XLA
+# no longer folds what follows from them. The fields that every evaluation overwrites (the
+# design variables, the dispersed fields) are set to 0 in the program's copy, so a scenario
+# that differs only there (another start point) reuses it. A scenario is told apart by
+# equality where it hashes (floats only), else by identity (a fitted wake's arrays); the
+# entry keeps it alive.
+_PROGRAMS = collections.OrderedDict()
+_KEEP = 16
+
+
+def _scenario_key(scenario):
+    try:
+        hash(scenario)
+        return scenario
+    except TypeError:
+        return ("id", id(scenario))
+
+
+def _overwritten_to_zero(spec, scenario):
+    paths, structure = spec[0], spec[1]
+    for p in paths + (() if structure is None else tuple(q for q, _ in structure)):
+        scenario = set_path(scenario, p, 0.0)
+    return scenario
+
+
+def _program(spec, what, scenario):
+    scenario = _overwritten_to_zero(spec, scenario)
+    key = (spec, what, _scenario_key(scenario))
+    if key in _PROGRAMS:
+        _PROGRAMS.move_to_end(key)
+    else:
+        f = lambda u, data: _value(spec, scenario, u, data)
+        if what == "forward":
+            # one pass: jacfwd with the value carried as auxiliary output
+            def vg_once(u, data):
+                def with_value(uu):
+                    val, aux = f(uu, data)
+                    return val, (val, aux)
+                g, (val, aux) = jax.jacfwd(with_value, has_aux=True)(u)
+                return (val, aux), g
+            _PROGRAMS[key] = jax.jit(vg_once)
+        elif what == "reverse":
+            _PROGRAMS[key] = jax.jit(jax.value_and_grad(f, has_aux=True))
+        else:                                # "lbfgs": optax's L-BFGS update with its line search
+            import optax
+            # backtracking on values only: the zoom search would differentiate the value
+            # function in reverse mode inside its loop
+            opt = optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=12))
+
+            def lbfgs_update(g, state, u, val, data):
+                updates, state = opt.update(g, state, u, value=val, grad=g,
+                                            value_fn=lambda uu: f(uu, data)[0])
+                return optax.apply_updates(u, updates), state
+            _PROGRAMS[key] = (opt, jax.jit(lbfgs_update))
+        while len(_PROGRAMS) > _KEEP:       # the programs close over their scenario: it stays alive
+            _PROGRAMS.popitem(last=False)
+    return _PROGRAMS[key]
 
 
 def _value_and_grad(problem, mode):
-    f = problem.value
-    if mode == "forward":
-        # one pass: jacfwd with the value carried as auxiliary output
-        def vg_once(u):
-            def with_value(uu):
-                val, aux = f(uu)
-                return val, (val, aux)
-            g, (val, aux) = jax.jacfwd(with_value, has_aux=True)(u)
-            return (val, aux), g
-        return jax.jit(vg_once)
-    return jax.jit(jax.value_and_grad(f, has_aux=True))
+    fn, data = _program(problem.spec(), mode, problem.scenario), problem.data()
+    return lambda u: fn(u, data)
 
 
 @dataclass(frozen=True)
@@ -309,16 +399,10 @@ def optimise(scenario, variables, objective=None, dispersions=None, n_samples=25
         # left, and a constant rate keeps circling it
         opt = optax.adam(optax.exponential_decay(learning_rate, transition_steps=10, decay_rate=0.5))
     else:
-        # backtracking on values only: the zoom search would differentiate the value function
-        # in reverse mode inside its loop
-        opt = optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=12))
+        opt, update = _program(problem.spec(), "lbfgs", problem.scenario)
+        data = problem.data()
+        lbfgs_update = lambda g, state, u, val: update(g, state, u, val, data)
     state = opt.init(u)
-    value_only = lambda uu: problem.value(uu)[0]
-
-    @jax.jit
-    def lbfgs_update(g, state, u, val):
-        updates, state = opt.update(g, state, u, value=val, grad=g, value_fn=value_only)
-        return optax.apply_updates(u, updates), state
     show = (lambda line: print(line, file=sys.stderr, flush=True)) if progress is True else \
         (progress if callable(progress) else (lambda line: None))
     history = []

@@ -154,3 +154,41 @@ def test_dispersions_about_recentres_each_design_variable():
     assert moved.fields["carrier.pitch_deg"].mean == 6.0
     assert moved.fields["vehicle.mass_kg"] == d.fields["vehicle.mass_kg"]
     assert "chute.riser_length_m" not in moved.fields      # not dispersed: stays the design value
+
+
+def test_another_start_bounds_and_objective_reuse_the_program_and_give_their_own_values(forward):
+    """The compiled programs take the bounds, the objective and the dispersions' numbers as
+    arguments, and hold the scenario's numbers as constants except at the fields every
+    evaluation overwrites: a scenario that differs only at the design variables (another start
+    point) reuses the program, and the values are those of the new problem."""
+    from airlaunch_jax.optimise import _program
+    start = dataclasses.replace(BASE, carrier=dataclasses.replace(BASE.carrier, pitch_deg=6.0),
+                                chute=dataclasses.replace(BASE.chute, drag_area_m2=3.0))
+    b = check_variables(start, {"carrier.pitch_deg": (3.5, 7.5), "chute.drag_area_m2": (1.5, 5.5)})
+    objective = Objective(target_pitch_deg=80.0, pitch_scale_deg=5.0, altitude_weight=0.02)
+    p1, p2 = _problem(), Problem(start, tuple(b), tuple(b.values()), objective)
+    assert _program(p2.spec(), "forward", p2.scenario) is _program(p1.spec(), "forward", p1.scenario)
+    # a scenario that differs elsewhere is another program (its numbers are constants)
+    heavier = dataclasses.replace(BASE, vehicle=dataclasses.replace(BASE.vehicle, mass_kg=BASE.vehicle.mass_kg + 1.0))
+    assert _program(p1.spec(), "forward", heavier) is not _program(p1.spec(), "forward", p1.scenario)
+    x = np.array([5.5, 3.5])
+    u = jnp.asarray(_to_u(x, p2.bounds))
+    vg = _value_and_grad(p2, "forward")
+    (val, aux), g = vg(u)
+    np.testing.assert_allclose(np.asarray(aux["x"]), x, rtol=1e-12)
+    design = dataclasses.replace(BASE, carrier=dataclasses.replace(BASE.carrier, pitch_deg=5.5),
+                                 chute=dataclasses.replace(BASE.chute, drag_area_m2=3.5))
+    m = aj.metrics(aj.simulate(design))
+    assert float(val) == pytest.approx(float(loss(m, objective, BASE.carrier.altitude_m)), rel=1e-9)
+    assert float(val) != pytest.approx(float(loss(m, Objective(), BASE.carrier.altitude_m)), rel=1e-3)
+    # the gradient is the new problem's: central differences of the same program's values
+    h = 1e-5
+    fd = [(float(vg(u + h * e)[0][0]) - float(vg(u - h * e)[0][0])) / (2 * h) for e in np.eye(2)]
+    np.testing.assert_allclose(np.asarray(g), fd, rtol=2e-4, atol=1e-6)
+
+
+def test_a_scenario_that_does_not_hash_is_told_apart_by_identity():
+    from airlaunch_jax.optimise import _scenario_key
+    assert _scenario_key(BASE) == _scenario_key(dataclasses.replace(BASE))
+    odd = dataclasses.replace(BASE, carrier=dataclasses.replace(BASE.carrier, speed_mps=jnp.array(210.0)))
+    assert _scenario_key(odd) == ("id", id(odd))
