@@ -43,6 +43,7 @@ import numpy as np
 from .dispersions import (Dispersions, DispersionError, Fixed, describe, dispersions_to_toml, path_salt,
                           sample_numbers)
 from .mc_plots import convergence_points, wilson_interval   # Wilson, JASA 22 (1927); no jax there
+from . import rotation
 from .scenario_toml import scenario_to_toml
 from .sim import integrate
 from .sim.metrics import NAMES, Metrics, metrics_of_running
@@ -852,6 +853,33 @@ def _wait_for_others(out, n_chunks, wait_s, show):
 
 # ---------------------------------------------------------------- drivers of failure
 
+_DRIVERS = {}
+
+
+def _drivers_fn(structure, paths, criteria):
+    """The pathwise gradient program of `failure_drivers`: d(margin)/d(inputs at `paths`) of
+    each sample, vmapped; called as fn(idx, x, fixed, seed, base). Cached per (dispersions'
+    structure, paths, criteria, the step's compile options): the base scenario, the seed and
+    the fixed inputs are arguments, as in `_batch_fn`, so a later call for another run, design
+    or spread reuses it."""
+    cache_key = (structure, paths, criteria, integrate.STAGES, integrate.CONTACT_BRANCHES,
+                 rotation.VECTOR_FORM)
+    if cache_key not in _DRIVERS:
+        def margin(x, key, fixed, base):
+            values = dict(fixed)
+            values.update({p: x[j] for j, p in enumerate(paths)})
+            # the step's default stages, not MC_UNROLL_STAGES: differentiated, unrolled stages
+            # compile slowly. `apply` reads only the paths of `values`.
+            return criteria.margin(run_sample(base, Dispersions({}), values, key, BATCH_AXIS))
+
+        def grad_one(i, x, fixed, seed, base):
+            return jax.jacfwd(margin)(x, sample_key(seed, i), fixed, base)
+
+        _DRIVERS[cache_key] = jax.jit(jax.vmap(grad_one, in_axes=(0, 0, None, None, None),
+                                               axis_name=BATCH_AXIS))
+    return _DRIVERS[cache_key]
+
+
 def failure_drivers(scenario, dispersions, result: MonteCarloResult, n_grad=128, chunk_size=64):
     """Which dispersed inputs move the success margin, two ways.
 
@@ -869,18 +897,10 @@ def failure_drivers(scenario, dispersions, result: MonteCarloResult, n_grad=128,
     if not paths or n_grad == 0:
         return []
 
-    def margin(x, key, fixed):
-        values = dict(fixed)
-        values.update({p: x[j] for j, p in enumerate(paths)})
-        # the step's default stages, not MC_UNROLL_STAGES: differentiated, unrolled stages compile slowly
-        return criteria.margin(run_sample(scenario, dispersions, values, key, BATCH_AXIS))
-
-    def grad_one(i, x, fixed):
-        return jax.jacfwd(margin)(x, sample_key(result.seed, i), fixed)
-
-    g_fn = jax.jit(jax.vmap(grad_one, in_axes=(0, 0, None), axis_name=BATCH_AXIS))
+    g_fn = _drivers_fn(dispersions.structure, tuple(paths), criteria)
     fixed = {p: jnp.asarray(d.value, _float_dtype()) for p, d in dispersions.fields.items()
              if isinstance(d, Fixed)}
+    seed, base = np.asarray(result.seed, np.uint32), scenario
     grads = []
     for lo in range(0, n_grad, chunk_size):
         hi = min(n_grad, lo + chunk_size)
@@ -888,7 +908,7 @@ def failure_drivers(scenario, dispersions, result: MonteCarloResult, n_grad=128,
         idx = np.concatenate([result.index[lo:hi], np.repeat(result.index[hi - 1:hi], pad)])
         x = np.stack([np.concatenate([result.inputs[p][lo:hi], np.repeat(result.inputs[p][hi - 1:hi], pad)])
                       for p in paths], axis=1)
-        grads.append(np.asarray(g_fn(jnp.asarray(idx, jnp.int32), jnp.asarray(x), fixed))[: hi - lo])
+        grads.append(np.asarray(g_fn(jnp.asarray(idx, jnp.int32), jnp.asarray(x), fixed, seed, base))[: hi - lo])
     grads = np.concatenate(grads)
     m_all = np.asarray(criteria.margin(result.metrics), float)
     rows = []

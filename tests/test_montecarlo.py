@@ -357,13 +357,28 @@ def test_drivers_gradient_matches_finite_differences(known, tmp_path):
     # (the local slope differs from the secant's over 0.01 m^2), and the pathwise derivative
     # is the local one; steps of 1e-5 to 1e-7 agree with it to 1e-5.
     h = 1e-6
-    margin = jax.jit(lambda v, i: WINDOW_ONLY.margin(run_sample(KNOWN_BASE, CA, {"chute.drag_area_m2": v},
-                                                                sample_key(3, i))))
-    fd = []
-    for j in range(3):
-        i, x = int(known.index[j]), float(known.inputs["chute.drag_area_m2"][j])
-        fd.append((float(margin(x + h, i)) - float(margin(x - h, i))) / (2 * h))
-    assert row["mean_gradient"] == pytest.approx(np.mean(fd), rel=1e-4)
+    margin = jax.jit(lambda v, i, seed: WINDOW_ONLY.margin(run_sample(KNOWN_BASE, CA, {"chute.drag_area_m2": v},
+                                                                      sample_key(seed, i))))
+
+    def fd_mean(r, h):
+        fd = []
+        for j in range(3):
+            i, x = int(r.index[j]), float(r.inputs["chute.drag_area_m2"][j])
+            fd.append((float(margin(x + h, i, r.seed)) - float(margin(x - h, i, r.seed))) / (2 * h))
+        return np.mean(fd)
+    assert row["mean_gradient"] == pytest.approx(fd_mean(known, h), rel=1e-4)
+    # another run (seed) and another spread reuse the compiled gradient program, and give
+    # their own samples' gradients. These three samples are checked at a step of 1e-5: at 1e-6
+    # their central differences scatter by up to 0.5 % about the pathwise values (rounding in
+    # the margin), at 1e-5 by at most 3.5e-4 (measured: 3.5e-4, 2.9e-4 and 2.0e-4; their mean 2.0e-4)
+    from airlaunch_jax.montecarlo import _drivers_fn
+    program = _drivers_fn(CA.structure, ("chute.drag_area_m2",), WINDOW_ONLY)
+    wider = Dispersions({"chute.drag_area_m2": Uniform(1.5, 4.5)})
+    other = monte_carlo(KNOWN_BASE, wider, 3, seed=4, chunk_size=3, criteria=WINDOW_ONLY, progress=False)
+    (row4,) = failure_drivers(KNOWN_BASE, wider, other, n_grad=3, chunk_size=3)
+    assert _drivers_fn(wider.structure, ("chute.drag_area_m2",), WINDOW_ONLY) is program
+    assert row4["mean_gradient"] == pytest.approx(fd_mean(other, 1e-5), rel=1e-3)
+    assert row4["mean_gradient"] != pytest.approx(row["mean_gradient"], rel=1e-3)
     paths = write_report(known, KNOWN_BASE, CA, str(tmp_path), rows, title="known answer")
     text = open(paths[0]).read()
     assert f"{known.success_probability:.4f}" in text and "chute.drag_area_m2" in text
