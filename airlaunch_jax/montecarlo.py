@@ -43,7 +43,6 @@ import numpy as np
 from .dispersions import (Dispersions, DispersionError, Fixed, describe, dispersions_to_toml, path_salt,
                           sample_numbers)
 from .mc_plots import convergence_points, wilson_interval   # Wilson, JASA 22 (1927); no jax there
-from . import rotation
 from .scenario_toml import scenario_to_toml
 from .sim import integrate
 from .sim.metrics import NAMES, Metrics, metrics_of_running
@@ -193,11 +192,11 @@ def _batch_fn(dispersions, block):
     so its result is bitwise the same. (An SPMD program partitioned over the devices by XLA,
     `shard_map` or `pmap`, is fused differently from the one-device program and changes the
     last bits of some metrics.) Cached per (`dispersions.structure`, block,
-    `mc_unroll_stages()`, `sim.integrate.CONTACT_BRANCHES`): the base scenario and the
+    `mc_unroll_stages()`, `sim.integrate.compile_forms()`): the base scenario and the
     distributions' numbers are arguments, so a run with other values reuses the program."""
     unroll = mc_unroll_stages()
     structure = dispersions.structure
-    cache_key = (structure, block, unroll, integrate.CONTACT_BRANCHES)
+    cache_key = (structure, block, unroll) + integrate.compile_forms()
     if cache_key not in _BATCH:
         def one(i, seed, base, numbers):
             key = sample_key(seed, i)
@@ -862,8 +861,7 @@ def _drivers_fn(structure, paths, criteria):
     structure, paths, criteria, the step's compile options): the base scenario, the seed and
     the fixed inputs are arguments, as in `_batch_fn`, so a later call for another run, design
     or spread reuses it."""
-    cache_key = (structure, paths, criteria, integrate.STAGES, integrate.CONTACT_BRANCHES,
-                 rotation.VECTOR_FORM)
+    cache_key = (structure, paths, criteria) + integrate.compile_forms()
     if cache_key not in _DRIVERS:
         def margin(x, key, fixed, base):
             values = dict(fixed)
@@ -900,7 +898,7 @@ def failure_drivers(scenario, dispersions, result: MonteCarloResult, n_grad=128,
     g_fn = _drivers_fn(dispersions.structure, tuple(paths), criteria)
     fixed = {p: jnp.asarray(d.value, _float_dtype()) for p, d in dispersions.fields.items()
              if isinstance(d, Fixed)}
-    seed, base = np.asarray(result.seed, np.uint32), scenario
+    seed = np.asarray(result.seed, np.uint32)
     grads = []
     for lo in range(0, n_grad, chunk_size):
         hi = min(n_grad, lo + chunk_size)
@@ -908,7 +906,7 @@ def failure_drivers(scenario, dispersions, result: MonteCarloResult, n_grad=128,
         idx = np.concatenate([result.index[lo:hi], np.repeat(result.index[hi - 1:hi], pad)])
         x = np.stack([np.concatenate([result.inputs[p][lo:hi], np.repeat(result.inputs[p][hi - 1:hi], pad)])
                       for p in paths], axis=1)
-        grads.append(np.asarray(g_fn(jnp.asarray(idx, jnp.int32), jnp.asarray(x), fixed, seed, base))[: hi - lo])
+        grads.append(np.asarray(g_fn(jnp.asarray(idx, jnp.int32), jnp.asarray(x), fixed, seed, scenario))[: hi - lo])
     grads = np.concatenate(grads)
     m_all = np.asarray(criteria.margin(result.metrics), float)
     rows = []

@@ -25,7 +25,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import rotation
 from .dispersions import (Dispersions, Fixed, Normal, TruncatedNormal, Uniform, _field_meta, get_path,
                           sample_numbers, set_path)
 from .montecarlo import SuccessCriteria, sample_key, TURBULENCE_SALT
@@ -139,12 +138,6 @@ def check_variables(scenario, variables):
     return out
 
 
-def _to_x(u, bounds):
-    lo = jnp.array([b[0] for b in bounds])
-    hi = jnp.array([b[1] for b in bounds])
-    return lo + (hi - lo) * jax.nn.sigmoid(u)
-
-
 def _to_u(x, bounds):
     lo = np.array([b[0] for b in bounds])
     hi = np.array([b[1] for b in bounds])
@@ -206,8 +199,7 @@ class Problem:
         segments and the step's compile options. Everything else is in `data()`."""
         structure = None if self.dispersions is None else self.dispersions.structure
         return (self.paths, structure, self.n_samples, self.criteria, self.chance_weight,
-                self.max_failure_probability, self.segments, integrate.STAGES,
-                integrate.CONTACT_BRANCHES, rotation.VECTOR_FORM)
+                self.max_failure_probability, self.segments) + integrate.compile_forms()
 
     def data(self):
         """The problem's numbers, the arguments of its compiled programs: the bounds, the
@@ -224,11 +216,6 @@ class Problem:
             centres = {p: _centre(d) for p, d in self.dispersions.fields.items()}
         return {"lo": lo, "hi": hi, "objective": objective, "seed": self.seed, "numbers": numbers,
                 "centres": centres, "carrier_altitude_m": self.scenario.carrier.altitude_m}
-
-    def nominal_metrics(self, u):
-        x = _to_x(u, self.bounds)
-        s = self.design(x)
-        return metrics_of_running(run_to_end(s, jax.random.key(0), segments=self.segments))
 
     def value(self, u):
         """(loss, aux) at u; aux has x and, robust, the smooth failure probability."""

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 
 from ..physics import contact
 from ..physics.contact import Gate
+from .. import rotation
 from ..rotation import quat_normalize
 from .dynamics import derivatives, riser_tension, vehicle_frame
 from .observe import Observables, observe
@@ -92,6 +93,12 @@ STEP_UNROLL = int(_STEP_UNROLL)
 CONTACT_BRANCHES = os.environ.get("AIRLAUNCH_CONTACT_BRANCHES", "groups")
 if CONTACT_BRANCHES not in ("groups", "step", "none"):
     raise ValueError(f"AIRLAUNCH_CONTACT_BRANCHES = {CONTACT_BRANCHES!r}: allowed 'groups', 'step' or 'none'")
+
+
+def compile_forms():
+    """The compile options a traced step reads from this module and `rotation` (stage form,
+    contact branches, vector form): part of the key of every program cached across calls."""
+    return STAGES, CONTACT_BRANCHES, rotation.VECTOR_FORM
 
 
 def _unrolled(unroll_stages):
