@@ -2,22 +2,22 @@
 
 The public surface; everything else is private and may change.
 """
-from .scenario import (Aero, Carrier, Chute, ChuteModel, Hold, Scenario, Sim, Turbulence, Vehicle,
-                       default_scenario)
-from .dispersions import (DispersionError, Dispersions, Fixed, Normal, TruncatedNormal, Uniform,
-                          default_dispersions, load_dispersions)
-from .mjcf import to_mjcf
+from .model.scenario import (Aero, Carrier, Chute, ChuteModel, Hold, Scenario, Sim, Turbulence, Vehicle,
+                             default_scenario)
+from .model.dispersions import (DispersionError, Dispersions, Fixed, Normal, TruncatedNormal, Uniform,
+                                default_dispersions, load_dispersions)
+from .crosscheck.mjcf import to_mjcf
 from .montecarlo import MonteCarloResult, SuccessCriteria, failure_drivers, monte_carlo
-from .optimise import Objective, OptimiseError, Optimum, loss, optimise
-from .scenario_toml import load_scenario, save_scenario
+from .design.optimise import Objective, OptimiseError, Optimum, loss, optimise
+from .io.scenario_toml import load_scenario, save_scenario
 from .sim.metrics import Metrics, metrics
 from .sim.trajectory import Trajectory, for_flight, simulate
 from .sim.integrate import StepInfo, step
 from .sim.state import BodyState, State, initial_state
-from .validation import ScenarioError, validate
+from .model.validation import ScenarioError, validate
 from .physics.wake import wake_velocity
 from .physics.wake_field import FittedWake
-from .wake_fit import (FitReport, WakeTable, WakeTableError, fit_wake, load_fitted_wake, load_wake_table,
+from .wake.fit import (FitReport, WakeTable, WakeTableError, fit_wake, load_fitted_wake, load_wake_table,
                        save_fitted_wake)
 
 __all__ = ["Aero", "Carrier", "Chute", "ChuteModel", "Hold", "Scenario", "Sim", "Turbulence", "Vehicle",

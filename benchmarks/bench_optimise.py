@@ -12,7 +12,7 @@ _CHILD = r"""
 import json, sys, time
 t0 = time.perf_counter()
 import airlaunch_jax as aj
-from airlaunch_jax.optimise import optimise
+from airlaunch_jax.design.optimise import optimise
 method = sys.argv[1]
 opt = optimise(aj.default_scenario(), {"carrier.pitch_deg": (3.0, 8.0), "chute.drag_area_m2": (1.0, 6.0)},
                steps=int(sys.argv[2]), method=method, progress=False)

@@ -10,7 +10,7 @@ import dataclasses
 import time
 
 import airlaunch_jax as aj
-from airlaunch_jax.optimise import dispersions_about
+from airlaunch_jax.design.optimise import dispersions_about
 
 
 def _timed(fn):

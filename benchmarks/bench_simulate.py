@@ -5,7 +5,7 @@ Prints one JSON line per measurement and, with --out, writes a Markdown table.
 - single: median wall time of one default simulation (12 s of flight) after compilation;
 - batch N: `jax.vmap` over N scenarios (carrier pitch 3-8 deg, drag area 2-4 m^2),
   metrics only, median wall time and scenario-steps per second.
-With --mjx, the same single run and batches in MuJoCo MJX (`airlaunch_jax.mjx`: MJX's
+With --mjx, the same single run and batches in MuJoCo MJX (`airlaunch_jax.crosscheck.mjx`: MJX's
 mechanics with the simulator's loads, 1 ms steps), rows "mjx single" and "mjx batch N": the
 MuJoCo row, on whatever device JAX runs on. With --probe DIR, a baseline script found there (a minimal 6-DOF body with penalty
 contact and a point-mass parachute) is run in the same invocation as a subprocess, so the
@@ -101,7 +101,7 @@ def bench_batch(n, reps):
 
 
 def bench_mjx_single(reps):
-    from airlaunch_jax.mjx import MJX_TIMESTEP_S, mjx_simulate
+    from airlaunch_jax.crosscheck.mjx import MJX_TIMESTEP_S, mjx_simulate
     s = aj.default_scenario()
     t0 = time.perf_counter()
     jax.block_until_ready(mjx_simulate(s))
@@ -114,7 +114,7 @@ def bench_mjx_single(reps):
 
 def bench_mjx_batch(n, reps):
     """`batched_mjx_metrics`: jit(vmap) of MJX rollouts over the same batch as `bench_batch`."""
-    from airlaunch_jax.mjx import MJX_TIMESTEP_S, batched_mjx_metrics
+    from airlaunch_jax.crosscheck.mjx import MJX_TIMESTEP_S, batched_mjx_metrics
     s = aj.default_scenario()
     pitch, ca = batch_scenarios(n)
     t0 = time.perf_counter()

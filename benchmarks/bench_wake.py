@@ -15,7 +15,7 @@ import jax
 import numpy as np
 
 import airlaunch_jax as aj
-from airlaunch_jax.wake_fit import load_fitted_wake, shipped_wake
+from airlaunch_jax.wake.fit import load_fitted_wake, shipped_wake
 
 from .bench_simulate import emit, machine_line
 

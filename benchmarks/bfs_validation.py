@@ -21,10 +21,11 @@ import re
 
 import numpy as np
 
-from airlaunch_jax.cfd import foam
-from airlaunch_jax.cfd.foam import Named, Raw, Vector
-from airlaunch_jax.cfd.grading import grading_text, section
-from airlaunch_jax.cfd.openfoam import last_time, openfoam_version, require_openfoam, residual_history, run_tool
+from airlaunch_jax.wake.cfd import foam
+from airlaunch_jax.wake.cfd.foam import Named, Raw, Vector
+from airlaunch_jax.wake.cfd.grading import grading_text, section
+from airlaunch_jax.wake.cfd.openfoam import (last_time, openfoam_version, require_openfoam,
+                                             residual_history, run_tool)
 
 H_M = 0.0127             # step height (Driver and Seegmiller 1985)
 U_REF_MPS = 44.2         # reference speed (Driver and Seegmiller 1985)

@@ -15,7 +15,7 @@ import sys
 import tempfile
 import time
 
-from airlaunch_jax.scenario_toml import save_scenario
+from airlaunch_jax.io.scenario_toml import save_scenario
 
 
 def run_one(n, span, workdir):

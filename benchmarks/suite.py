@@ -18,7 +18,7 @@ Sections (each row names what it measured; the machine heads the table):
   over N dispersed samples, 2 variables;
 - flops: XLA's operation count of one step (with and without contact), the share of steps
   that evaluate contact in a default flight, and the FLOP/s that the batch rows reach;
-- mjx N: MuJoCo MJX (`airlaunch_jax.mjx`, MuJoCo's mechanics with the simulator's loads,
+- mjx N: MuJoCo MJX (`airlaunch_jax.crosscheck.mjx`, MuJoCo's mechanics with the simulator's loads,
   1 ms steps) at batch N, simulated seconds per wall second against the project's;
 - probe: an outside baseline script run as a subprocess in the same invocation (--probe).
 
@@ -38,7 +38,7 @@ import numpy as np
 
 import airlaunch_jax as aj
 from airlaunch_jax import montecarlo as mc
-from airlaunch_jax import rotation
+from airlaunch_jax.physics import rotation
 from airlaunch_jax.physics.contact import Gate
 from airlaunch_jax.sim import integrate
 from airlaunch_jax.sim.dynamics import derivatives
@@ -323,7 +323,7 @@ def fp32_peak():
 
 def bench_mjx(n, duration_s, project_rate):
     """MJX at batch n over a shorter span (its cost per simulated second is what is compared)."""
-    from airlaunch_jax.mjx import MJX_TIMESTEP_S, batched_mjx_metrics
+    from airlaunch_jax.crosscheck.mjx import MJX_TIMESTEP_S, batched_mjx_metrics
     s = aj.default_scenario()
     s = dataclasses.replace(s, sim=dataclasses.replace(s.sim, duration_s=duration_s))
     rng = np.random.default_rng(0)

@@ -17,8 +17,8 @@ import os
 
 import numpy as np
 
-from airlaunch_jax.cfd.dataset import load_wake_dataset
-from airlaunch_jax.cfd.plots import plot_overview, plot_side_slice
+from airlaunch_jax.wake.cfd.dataset import load_wake_dataset
+from airlaunch_jax.wake.cfd.plots import plot_overview, plot_side_slice
 
 REGIONS = {
     "all grid points (x -60..27, y 0..8, z -40..8 m)": lambda X, Y, Z: np.ones_like(X, bool),

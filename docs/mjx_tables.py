@@ -5,7 +5,7 @@
 1. every metric of the paper's studies (carrier pitch 3 / 5 / 8 deg, without the parachute,
    drag area 2 / 4 m^2; the baseline is pitch 5 deg with CA 3 m^2), and of the baseline in
    moderate turbulence, from the simulator and
-   from MJX, the difference and the tolerance of `airlaunch_jax.crosscheck`; also written to
+   from MJX, the difference and the tolerance of `airlaunch_jax.crosscheck.tolerances`; also written to
    results/mjx_crosscheck.csv;
 2. MJX's time step: the baseline at 0.25, 0.5, 1 and 2 ms;
 3. the quantities the tolerances are built from (pitch acceleration at the baseline's peak,
@@ -28,10 +28,10 @@ import numpy as np
 jax.config.update("jax_enable_x64", True)
 
 import airlaunch_jax as aj  # noqa: E402
-from airlaunch_jax import crosscheck  # noqa: E402
-from airlaunch_jax.mjx import batched_mjx_metrics, mjx_simulate, mjx_versions  # noqa: E402
+from airlaunch_jax.crosscheck import tolerances as crosscheck  # noqa: E402
+from airlaunch_jax.crosscheck.mjx import batched_mjx_metrics, mjx_simulate, mjx_versions  # noqa: E402
 from airlaunch_jax.sim.metrics import NAMES  # noqa: E402
-from airlaunch_jax.studies import STUDIES  # noqa: E402
+from airlaunch_jax.studies.paper import STUDIES  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOC = os.path.join(HERE, "mjx.md")

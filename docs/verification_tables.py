@@ -19,7 +19,7 @@ jax.config.update("jax_enable_x64", True)
 
 import airlaunch_jax as aj  # noqa: E402
 from airlaunch_jax.sim.metrics import NAMES  # noqa: E402
-from airlaunch_jax.studies import perturbed  # noqa: E402
+from airlaunch_jax.studies.paper import perturbed  # noqa: E402
 
 SHOWN = ("exit_time_s", "max_pitch_deg", "max_pitch_rate_dps", "ignition_time_s",
          "ignition_pitch_deg", "ignition_altitude_m", "ignition_separation_m", "min_ceiling_clearance_m")
@@ -71,7 +71,7 @@ def knobs():
 
 
 def mujoco_check():
-    from airlaunch_jax.mujoco_tipoff import mujoco_tipoff
+    from airlaunch_jax.crosscheck.tipoff import mujoco_tipoff
     base = dataclasses.replace(aj.default_scenario(), aero=None, chute=None)
     names = ("exit_time_s", "pitch_deg_at_exit", "pitch_rate_dps_at_exit", "pitch_deg_exit_plus_1s",
              "pitch_rate_dps_exit_plus_1s", "pallet_distance_m_at_exit", "min_ceiling_clearance_m")

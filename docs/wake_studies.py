@@ -14,8 +14,8 @@ import numpy as np
 
 import airlaunch_jax as aj
 from airlaunch_jax.sim.metrics import NAMES
-from airlaunch_jax.studies import STUDIES
-from airlaunch_jax.wake_fit import shipped_wake
+from airlaunch_jax.studies.paper import STUDIES
+from airlaunch_jax.wake.fit import shipped_wake
 
 _UNITS = (("_dps", "deg/s"), ("_deg", "deg"), ("_s", "s"), ("_m", "m"))
 

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from airlaunch_jax.atmosphere import G0_MPS2, air_data, density
+from airlaunch_jax.physics.atmosphere import G0_MPS2, air_data, density
 from airlaunch_jax.physics import vehicle_aero, vehicle_body, wake
-from airlaunch_jax.rotation import quat_from_yaw_pitch, quat_to_matrix
-from airlaunch_jax.scenario import Aero, Carrier, Hold, Scenario, Vehicle
+from airlaunch_jax.physics.rotation import quat_from_yaw_pitch, quat_to_matrix
+from airlaunch_jax.model.scenario import Aero, Carrier, Hold, Scenario, Vehicle
 
 R_AIR, GAMMA = 287.05287, 1.4          # US Standard Atmosphere 1976
 EARTH_RADIUS_M = 6_356_766.0           # US 1976 effective radius for geopotential height

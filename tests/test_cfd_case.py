@@ -5,11 +5,11 @@ import os
 import numpy as np
 import pytest
 
-from airlaunch_jax.cfd import (CarrierGeometry, FreeStream, GeometryError, load_wake_dataset, surfaces,
+from airlaunch_jax.wake.cfd import (CarrierGeometry, FreeStream, GeometryError, load_wake_dataset, surfaces,
                                write_flow_case, write_mesh_case)
-from airlaunch_jax.cfd import foam
-from airlaunch_jax.cfd.dataset import DATASET_PATH, FIELDS
-from airlaunch_jax.cfd.geometry import open_edges, signed_volume
+from airlaunch_jax.wake.cfd import foam
+from airlaunch_jax.wake.cfd.dataset import DATASET_PATH, FIELDS
+from airlaunch_jax.wake.cfd.geometry import open_edges, signed_volume
 
 MESH_FILES = ["system/blockMeshDict", "system/snappyHexMeshDict", "system/controlDict", "system/fvSchemes",
               "system/fvSolution", "system/decomposeParDict", "constant/triSurface/hold.stl",

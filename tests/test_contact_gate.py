@@ -14,7 +14,8 @@ import pytest
 
 import airlaunch_jax as al
 from airlaunch_jax.physics import contact
-from airlaunch_jax.rotation import quat_from_axis_angle, quat_multiply, quat_normalize, quat_to_matrix, rotate
+from airlaunch_jax.physics.rotation import (quat_from_axis_angle, quat_multiply, quat_normalize,
+                                            quat_to_matrix, rotate)
 from airlaunch_jax.sim import integrate as integ
 from airlaunch_jax.sim.metrics import NAMES, metrics_of_running
 from airlaunch_jax.sim.state import initial_state
@@ -186,7 +187,7 @@ def test_unrolled_stages_give_the_same_flight(short):
 @pytest.mark.parametrize("module, name, value", [
     ("airlaunch_jax.sim.integrate", "CONTACT_BRANCHES", "step"),
     ("airlaunch_jax.sim.integrate", "CONTACT_BRANCHES", "none"),
-    ("airlaunch_jax.rotation", "VECTOR_FORM", "sum")])
+    ("airlaunch_jax.physics.rotation", "VECTOR_FORM", "sum")])
 def test_compile_forms_give_the_same_flight(short, monkeypatch, module, name, value):
     """Against the defaults: one contact branch a step, or none (every contact group at every
     step; the skipped parts are exactly zero), and the small vectors summed from one-hot
@@ -201,7 +202,7 @@ def test_compile_forms_give_the_same_flight(short, monkeypatch, module, name, va
 @pytest.mark.parametrize("form", ["stack", "sum"])
 def test_vector_assembly_equals_numpy_stack_and_cross(monkeypatch, form):
     """`rotation.stack` and `rotation.cross` in either form: exactly jnp.stack and jnp.cross."""
-    from airlaunch_jax import rotation
+    from airlaunch_jax.physics import rotation
     monkeypatch.setattr(rotation, "VECTOR_FORM", form)
     rng = np.random.default_rng(3)
     a, b, c = (jnp.asarray(rng.normal(size=(5, 2))) for _ in range(3))

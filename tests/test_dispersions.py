@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as aj
-from airlaunch_jax.dispersions import (DispersionError, Dispersions, Fixed, Normal, TruncatedNormal,
+from airlaunch_jax.model.dispersions import (DispersionError, Dispersions, Fixed, Normal, TruncatedNormal,
                                        Uniform, default_dispersions, dispersions_from_dict,
                                        dispersions_to_toml, load_dispersions)
 

@@ -17,7 +17,7 @@ def test_defaults_table_in_physics_page_matches_scenario_metadata():
 
 def test_mjx_page_states_the_tolerances_in_force():
     """docs/mjx.md's tolerance table gives the values `crosscheck.TOLERANCES` applies."""
-    from airlaunch_jax.crosscheck import TOLERANCES
+    from airlaunch_jax.crosscheck.tolerances import TOLERANCES
     page = open(os.path.join(ROOT, "docs", "mjx.md")).read()
     rows = [line for line in page.splitlines() if line.startswith("| `")]
     for name, (kind, tol, reason) in TOLERANCES.items():

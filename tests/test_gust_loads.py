@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as aj
-from airlaunch_jax.atmosphere import air_data
+from airlaunch_jax.physics.atmosphere import air_data
 from airlaunch_jax.physics import frames, vehicle_aero
-from airlaunch_jax.rotation import quat_from_yaw_pitch, quat_to_matrix
-from airlaunch_jax.scenario import ChuteModel
+from airlaunch_jax.physics.rotation import quat_from_yaw_pitch, quat_to_matrix
+from airlaunch_jax.model.scenario import ChuteModel
 from airlaunch_jax.sim import dynamics
 from airlaunch_jax.sim.state import initial_state
 from airlaunch_jax.sim.trajectory import gust_table

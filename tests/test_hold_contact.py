@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as al
-from airlaunch_jax.atmosphere import G0_MPS2
+from airlaunch_jax.physics.atmosphere import G0_MPS2
 from airlaunch_jax.physics import contact, frames, vehicle_body
-from airlaunch_jax.rotation import quat_to_matrix
+from airlaunch_jax.physics.rotation import quat_to_matrix
 from airlaunch_jax.sim.integrate import integrate
 from airlaunch_jax.sim.state import initial_state
 

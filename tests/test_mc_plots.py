@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 
-from airlaunch_jax.mc_plots import (FILENAMES, covariance_ellipse, plot_monte_carlo,
+from airlaunch_jax.pictures.montecarlo import (FILENAMES, covariance_ellipse, plot_monte_carlo,
                                     sill_offsets, wilson_interval)
 
 Z = 1.959963984540054

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from airlaunch_jax.mc_plots import convergence_curve, convergence_points
+from airlaunch_jax.pictures.montecarlo import convergence_curve, convergence_points
 from airlaunch_jax.montecarlo import _float_of_key, _sortable_keys, streamed_quantiles
 
 LEVELS = (0.0, 0.01, 0.05, 0.25, 0.5, 0.95, 0.99, 1.0)

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as aj
-from airlaunch_jax.atmosphere import G0_MPS2
-from airlaunch_jax.mjcf import to_mjcf
+from airlaunch_jax.physics.atmosphere import G0_MPS2
+from airlaunch_jax.crosscheck.mjcf import to_mjcf
 from airlaunch_jax.physics import vehicle_body
 from airlaunch_jax.sim.state import initial_state
 

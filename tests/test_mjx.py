@@ -1,5 +1,5 @@
 """The extraction in MJX against the simulator: the full 12 s baseline, its metrics within the
-tolerances of `airlaunch_jax.crosscheck` (reasons there and in docs/mjx.md); a planted error
+tolerances of `airlaunch_jax.crosscheck.tolerances` (reasons there and in docs/mjx.md); a planted error
 that must fail them; the MJX side's applied loads are exactly the simulator's non-contact
 loads.
 
@@ -18,8 +18,8 @@ import pytest
 mjx = pytest.importorskip("mujoco.mjx", reason="MuJoCo MJX is not installed (pip install airlaunch_jax[mjx])")
 
 import airlaunch_jax as aj  # noqa: E402
-from airlaunch_jax import crosscheck  # noqa: E402
-from airlaunch_jax.mjx import applied_loads, mjx_simulate  # noqa: E402
+from airlaunch_jax.crosscheck import tolerances as crosscheck  # noqa: E402
+from airlaunch_jax.crosscheck.mjx import applied_loads, mjx_simulate  # noqa: E402
 from airlaunch_jax.physics import contact, frames, rigid_body, vehicle_body  # noqa: E402
 from airlaunch_jax.sim import dynamics  # noqa: E402
 from airlaunch_jax.sim.state import BodyState, State, initial_state  # noqa: E402

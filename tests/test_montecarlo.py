@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as aj
-from airlaunch_jax.dispersions import Dispersions, Normal, TruncatedNormal, Uniform, default_dispersions
+from airlaunch_jax.model.dispersions import Dispersions, Normal, TruncatedNormal, Uniform, default_dispersions
 from airlaunch_jax.montecarlo import (MonteCarloError, _batch_fn, SuccessCriteria, failure_drivers, load_head,
                                       load_result, monte_carlo, report_markdown, run_sample, sample_inputs,
                                       sample_key, spearman, summarise, write_report)
@@ -111,7 +111,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import numpy as np
 import airlaunch_jax as aj
-from airlaunch_jax.dispersions import default_dispersions
+from airlaunch_jax.model.dispersions import default_dispersions
 from airlaunch_jax.montecarlo import monte_carlo
 assert len(jax.devices()) == 2, jax.devices()
 b = aj.default_scenario()
@@ -141,7 +141,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 jax.distributed.initialize(coordinator_address=sys.argv[1], num_processes=2, process_id=int(sys.argv[2]))
 import airlaunch_jax as aj
-from airlaunch_jax.dispersions import default_dispersions
+from airlaunch_jax.model.dispersions import default_dispersions
 from airlaunch_jax.montecarlo import monte_carlo
 assert jax.process_count() == 2 and len(jax.local_devices()) == 1
 b = aj.default_scenario()
@@ -180,7 +180,7 @@ import sys, dataclasses
 import jax
 jax.config.update("jax_enable_x64", True)
 import airlaunch_jax as aj
-from airlaunch_jax.dispersions import default_dispersions
+from airlaunch_jax.model.dispersions import default_dispersions
 from airlaunch_jax.montecarlo import monte_carlo
 b = aj.default_scenario()
 s = dataclasses.replace(b, sim=dataclasses.replace(b.sim, duration_s=0.5))
@@ -394,7 +394,7 @@ def test_the_margin_is_positive_exactly_where_the_thresholds_hold(known):
 
 def test_the_command_line_writes_the_report_from_the_table(tmp_path, capsys):
     from airlaunch_jax.cli import main
-    from airlaunch_jax.scenario_toml import save_scenario
+    from airlaunch_jax.io.scenario_toml import save_scenario
     scen = str(tmp_path / "short.toml")
     save_scenario(SHORT, scen)
     out = str(tmp_path / "run")

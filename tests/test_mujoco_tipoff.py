@@ -1,7 +1,7 @@
 """Cross-validation of the roll-out and tip-off against MuJoCo's C engine (gravity only).
 
 The same scenario (no air loads, no parachute) runs in the simulator and in MuJoCo with the
-model of `airlaunch_jax.mjcf` (rigid, stiff contacts, Coulomb friction, sharp-ended rails on
+model of `airlaunch_jax.crosscheck.mjcf` (rigid, stiff contacts, Coulomb friction, sharp-ended rails on
 a rounded sill). The MuJoCo side is first checked on its own: against the closed form of
 the roll-out before tipping, and against figures of an independent MuJoCo model of this
 geometry. Then the two simulations are compared, and a deliberately wrong MuJoCo model
@@ -21,9 +21,9 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 import airlaunch_jax as aj  # noqa: E402
-from airlaunch_jax.atmosphere import G0_MPS2  # noqa: E402
-from airlaunch_jax.mjcf import to_mjcf  # noqa: E402
-from airlaunch_jax.mujoco_tipoff import mujoco_tipoff  # noqa: E402
+from airlaunch_jax.physics.atmosphere import G0_MPS2  # noqa: E402
+from airlaunch_jax.crosscheck.mjcf import to_mjcf  # noqa: E402
+from airlaunch_jax.crosscheck.tipoff import mujoco_tipoff  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

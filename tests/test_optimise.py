@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as aj
-from airlaunch_jax.optimise import (Objective, OptimiseError, Problem, _to_u, _value_and_grad,
+from airlaunch_jax.design.optimise import (Objective, OptimiseError, Problem, _to_u, _value_and_grad,
                                     check_variables, loss, optimise)
 
 jax.config.update("jax_enable_x64", True)
@@ -132,7 +132,7 @@ def test_a_few_steps_lower_the_loss_and_keep_the_bounds():
 
 
 def test_projected_gradient_inside_and_at_the_bounds():
-    from airlaunch_jax.optimise import projected_gradient_norm
+    from airlaunch_jax.design.optimise import projected_gradient_norm
     bounds = ((0.0, 10.0), (0.0, 10.0))
     # inside the box: |dL/df| with f the fraction of the range; dL/du = dL/df * f (1 - f)
     u = np.array([0.0, 0.0])                      # f = 0.5, f (1 - f) = 0.25
@@ -147,7 +147,7 @@ def test_projected_gradient_inside_and_at_the_bounds():
 
 
 def test_dispersions_about_recentres_each_design_variable():
-    from airlaunch_jax.optimise import dispersions_about
+    from airlaunch_jax.design.optimise import dispersions_about
     d = aj.default_dispersions()
     moved = dispersions_about(d, {"chute.drag_area_m2": 4.7, "carrier.pitch_deg": 6.0, "chute.riser_length_m": 20.0})
     assert moved.fields["chute.drag_area_m2"] == aj.Normal(4.7, d.fields["chute.drag_area_m2"].std)
@@ -161,7 +161,7 @@ def test_another_start_bounds_and_objective_reuse_the_program_and_give_their_own
     arguments, and hold the scenario's numbers as constants except at the fields every
     evaluation overwrites: a scenario that differs only at the design variables (another start
     point) reuses the program, and the values are those of the new problem."""
-    from airlaunch_jax.optimise import _program
+    from airlaunch_jax.design.optimise import _program
     start = dataclasses.replace(BASE, carrier=dataclasses.replace(BASE.carrier, pitch_deg=6.0),
                                 chute=dataclasses.replace(BASE.chute, drag_area_m2=3.0))
     b = check_variables(start, {"carrier.pitch_deg": (3.5, 7.5), "chute.drag_area_m2": (1.5, 5.5)})
@@ -188,7 +188,7 @@ def test_another_start_bounds_and_objective_reuse_the_program_and_give_their_own
 
 
 def test_a_scenario_that_does_not_hash_is_told_apart_by_identity():
-    from airlaunch_jax.optimise import _scenario_key
+    from airlaunch_jax.design.optimise import _scenario_key
     assert _scenario_key(BASE) == _scenario_key(dataclasses.replace(BASE))
     odd = dataclasses.replace(BASE, carrier=dataclasses.replace(BASE.carrier, speed_mps=jnp.array(210.0)))
     assert _scenario_key(odd) == ("id", id(odd))

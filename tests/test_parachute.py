@@ -11,10 +11,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from airlaunch_jax.atmosphere import G0_MPS2, density
+from airlaunch_jax.physics.atmosphere import G0_MPS2, density
 from airlaunch_jax.physics import parachute, riser
-from airlaunch_jax.rotation import quat_derivative, quat_from_axis_angle, quat_to_matrix
-from airlaunch_jax.scenario import Chute
+from airlaunch_jax.physics.rotation import quat_derivative, quat_from_axis_angle, quat_to_matrix
+from airlaunch_jax.model.scenario import Chute
 from _rk4 import rk4_run
 
 RHO = float(density(10_000.0))

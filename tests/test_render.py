@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as aj
-from airlaunch_jax import render_poses as rp
-from airlaunch_jax.animation2d import vehicle_outline
+from airlaunch_jax.pictures import render_poses as rp
+from airlaunch_jax.pictures.animation2d import vehicle_outline
 from airlaunch_jax.physics import parachute, vehicle_body
 from airlaunch_jax.sim.state import initial_state
 
@@ -94,7 +94,7 @@ def test_cli_writes_the_2d_animation(tmp_path, capsys):
 def test_cli_says_what_to_install_without_opengl(tmp_path, capsys, monkeypatch):
     """With no OpenGL back end working, `--only 3d` stops before simulating, with exit status
     3 and a message naming what to install."""
-    from airlaunch_jax import render3d
+    from airlaunch_jax.pictures import render3d
     from airlaunch_jax.cli import main
 
     monkeypatch.setattr(render3d, "_probe", lambda backend: f"{backend} library not found")
@@ -108,7 +108,7 @@ def test_cli_says_what_to_install_without_opengl(tmp_path, capsys, monkeypatch):
 _FRAMES = """
 import json, sys
 import numpy as np
-from airlaunch_jax import render3d
+from airlaunch_jax.pictures import render3d
 try:
     backend = render3d.gl_backend()
 except render3d.RenderUnavailable as e:

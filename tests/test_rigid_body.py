@@ -9,11 +9,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from airlaunch_jax.atmosphere import G0_MPS2
+from airlaunch_jax.physics.atmosphere import G0_MPS2
 from airlaunch_jax.physics import frames, rigid_body, vehicle_body
-from airlaunch_jax.rotation import (quat_derivative, quat_from_axis_angle, quat_multiply,
+from airlaunch_jax.physics.rotation import (quat_derivative, quat_from_axis_angle, quat_multiply,
                                     quat_normalize, quat_to_matrix)
-from airlaunch_jax.scenario import Carrier, Vehicle
+from airlaunch_jax.model.scenario import Carrier, Vehicle
 from _rk4 import rk4_run
 
 

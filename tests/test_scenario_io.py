@@ -8,7 +8,7 @@ import pytest
 
 import airlaunch_jax as A
 from airlaunch_jax import ChuteModel, ScenarioError, default_scenario, load_scenario, save_scenario
-from airlaunch_jax.scenario_toml import scenario_to_toml
+from airlaunch_jax.io.scenario_toml import scenario_to_toml
 
 
 def _replace(scenario, part, **changes):

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as al
-from airlaunch_jax.atmosphere import G0_MPS2
+from airlaunch_jax.physics.atmosphere import G0_MPS2
 from airlaunch_jax.physics import contact
 
 jax.config.update("jax_enable_x64", True)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as aj
-from airlaunch_jax.atmosphere import density
+from airlaunch_jax.physics.atmosphere import density
 from airlaunch_jax.sim.metrics import NAMES
 
 jax.config.update("jax_enable_x64", True)

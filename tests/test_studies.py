@@ -5,8 +5,8 @@ import math
 import pytest
 
 import airlaunch_jax as al
-from airlaunch_jax import studies
-from airlaunch_jax.plotting import plot_study, plot_trajectory
+from airlaunch_jax.studies import paper as studies
+from airlaunch_jax.pictures.plotting import plot_study, plot_trajectory
 from airlaunch_jax.sim.metrics import NAMES
 
 

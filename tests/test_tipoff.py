@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as aj
-from airlaunch_jax.atmosphere import G0_MPS2
+from airlaunch_jax.physics.atmosphere import G0_MPS2
 from airlaunch_jax.physics import contact
-from airlaunch_jax.rotation import quat_to_matrix
+from airlaunch_jax.physics.rotation import quat_to_matrix
 from airlaunch_jax.sim.metrics import NAMES
-from airlaunch_jax.studies import BASELINE_CASE, BASELINE_STUDY, perturbed
+from airlaunch_jax.studies.paper import BASELINE_CASE, BASELINE_STUDY, perturbed
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -7,7 +7,7 @@ import pytest
 
 import airlaunch_jax as A
 from airlaunch_jax import ScenarioError, default_scenario, validate
-from airlaunch_jax.validation import stable_dt
+from airlaunch_jax.model.validation import stable_dt
 
 
 def _replace(scenario, part, **changes):

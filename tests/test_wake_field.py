@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as aj
+from airlaunch_jax.io.scenario_toml import scenario_to_toml
 from airlaunch_jax.physics import frames, wake
 from airlaunch_jax.physics.wake_field import (FittedWake, air_velocity, natural_spline_weights, node_coordinate,
                                              spline_field, uniform_stretch)
-from airlaunch_jax.wake_fit import (WakeTableError, fit_wake, load_fitted_wake, load_wake_table, save_fitted_wake,
+from airlaunch_jax.wake.fit import (WakeTableError, fit_wake, load_fitted_wake, load_wake_table, save_fitted_wake,
                                     table_from_grid)
 
 jax.config.update("jax_enable_x64", True)
@@ -168,7 +169,7 @@ def test_a_fitted_wake_rides_in_the_scenario_under_jit_vmap_and_grad(fitted, tmp
     fd = (float(wake.wake_velocity(bump(h), pts)[0, 0]) - float(wake.wake_velocity(bump(-h), pts)[0, 0])) / (2 * h)
     assert float(g[j]) == pytest.approx(fd, rel=1e-6)
     # a scenario file names the fit; outside its angles the pitch is refused
-    text = aj.scenario_toml.scenario_to_toml(s_fit)
+    text = scenario_to_toml(s_fit)
     assert 'wake = "fit.npz"' in text
     scen = tmp_path / "s.toml"
     scen.write_text(text)
@@ -241,7 +242,7 @@ def test_the_stretched_node_coordinate_is_monotone_smooth_and_odd_in_y():
 
 def test_the_shipped_cfd_fit_matches_its_dataset_and_loads_by_name(tmp_path):
     from airlaunch_jax.physics.wake_field import spatial_spline
-    from airlaunch_jax.wake_fit import fitted_wake_meta, shipped_wake, table_from_dataset, SHIPPED_FIT
+    from airlaunch_jax.wake.fit import fitted_wake_meta, shipped_wake, table_from_dataset, SHIPPED_FIT
     w = shipped_wake()
     report = fitted_wake_meta(SHIPPED_FIT)["report"]
     assert report["validation_rms"] < 0.02
@@ -253,8 +254,8 @@ def test_the_shipped_cfd_fit_matches_its_dataset_and_loads_by_name(tmp_path):
     err = np.asarray(f) - t.velocity_over_v[rows]
     assert np.sqrt(np.mean(np.sum(err * err, -1))) < 0.02
     scen = tmp_path / "s.toml"
-    scen.write_text(aj.scenario_toml.scenario_to_toml(BASE).replace('wake = "analytic"', 'wake = "cfd"'))
+    scen.write_text(scenario_to_toml(BASE).replace('wake = "analytic"', 'wake = "cfd"'))
     s = aj.load_scenario(scen)
-    assert s.aero.wake.name == "cfd" and 'wake = "cfd"' in aj.scenario_toml.scenario_to_toml(s)
+    assert s.aero.wake.name == "cfd" and 'wake = "cfd"' in scenario_to_toml(s)
     inside = np.asarray(aj.wake_velocity(s, jnp.asarray([[10.0, 0.0, 1.5]])))[0]
     assert np.linalg.norm(inside) < 0.3 * float(s.carrier.speed_mps)          # the hold is shielded

@@ -35,9 +35,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ..atmosphere import G0_MPS2
-from ..rotation import cross, dot, stack
-from ..smooth import compact_window, onset, ramp, safe_norm, smooth_max, smooth_min, smoothstep, step
+from .atmosphere import G0_MPS2
+from .rotation import cross, dot, stack
+from .smooth import compact_window, onset, ramp, safe_norm, smooth_max, smooth_min, smoothstep, step
 from . import vehicle_body
 
 

@@ -7,8 +7,8 @@ or hundreds of metres, where float32 keeps millimetres.
 """
 import jax.numpy as jnp
 
-from ..atmosphere import G0_MPS2
-from ..rotation import rotate, unrotate
+from .atmosphere import G0_MPS2
+from .rotation import rotate, unrotate
 
 
 def carrier_to_world(carrier):

@@ -15,8 +15,8 @@ moving with it is inertial and V is the canopy's velocity relative to the air.
 """
 import jax.numpy as jnp
 
-from ..rotation import cross
-from ..smooth import safe_norm
+from .rotation import cross
+from .smooth import safe_norm
 
 
 def nominal_diameter(chute):

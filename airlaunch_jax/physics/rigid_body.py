@@ -5,7 +5,7 @@ equations; e.g. Goldstein, Classical Mechanics, section 5.6).
 """
 import jax.numpy as jnp
 
-from ..rotation import cross, unrotate
+from .rotation import cross, unrotate
 
 
 def newton_euler(mass, inertia_diag, force_c, moment_c, rotation, omega_b):

@@ -7,7 +7,7 @@ stretch and the total are passed through smooth ramps of small width.
 """
 import jax.numpy as jnp
 
-from ..smooth import safe_norm, sigmoid, soft_relu
+from .smooth import safe_norm, sigmoid, soft_relu
 
 
 def stiffness(chute):

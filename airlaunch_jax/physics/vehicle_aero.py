@@ -20,8 +20,8 @@ and w_c its crossflow part (|w_c| = |w| sin a, w_a = |w| cos a):
 import jax.numpy as jnp
 import numpy as np
 
-from ..rotation import cross, rotate, stack, unrotate
-from ..smooth import safe_norm
+from .rotation import cross, rotate, stack, unrotate
+from .smooth import safe_norm
 from . import vehicle_body, wake
 
 # Jorgensen (NASA TR R-474), crossflow drag proportionality factor eta vs fineness ratio.

@@ -18,9 +18,9 @@ the model (None: this analytic one; a FittedWake: `physics.wake_field`).
 """
 import jax.numpy as jnp
 
-from ..atmosphere import G0_MPS2, density
-from ..rotation import stack
-from ..smooth import soft_relu, window
+from .atmosphere import G0_MPS2, density
+from .rotation import stack
+from .smooth import soft_relu, window
 from . import frames, wake_field
 
 
@@ -82,7 +82,7 @@ def air_velocity(points, carrier, hold, aero, gust_c=None):
 def wake_velocity(scenario, points):
     """Air velocity relative to the carrier (carrier axes, m/s) at carrier-frame points of shape
     (n, 3), in calm air, for the scenario's wake, analytic or fitted."""
-    from ..scenario import Aero
+    from ..model.scenario import Aero
     aero = Aero() if scenario.aero is None else scenario.aero
     points = jnp.asarray(points)
     if points.ndim != 2 or points.shape[-1] != 3:

@@ -5,11 +5,11 @@ Kirchhoff. Options (no air loads, no parachute, parachute model) are static choi
 """
 import jax.numpy as jnp
 
-from ..atmosphere import air_data
+from ..physics.atmosphere import air_data
 from ..physics import contact, frames, parachute, riser, rigid_body, vehicle_aero, vehicle_body
-from ..rotation import cross, quat_derivative, quat_to_matrix, rotate, unrotate
-from ..scenario import ChuteModel
-from ..smooth import safe_norm
+from ..physics.rotation import cross, quat_derivative, quat_to_matrix, rotate, unrotate
+from ..model.scenario import ChuteModel
+from ..physics.smooth import safe_norm
 from .state import BodyState, State
 
 

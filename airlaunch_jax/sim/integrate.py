@@ -17,8 +17,8 @@ import jax.numpy as jnp
 
 from ..physics import contact
 from ..physics.contact import Gate
-from .. import rotation
-from ..rotation import quat_normalize
+from ..physics import rotation
+from ..physics.rotation import quat_normalize
 from .dynamics import derivatives, riser_tension, vehicle_frame
 from .observe import Observables, observe
 from .state import BodyState, State

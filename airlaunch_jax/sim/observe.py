@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 
 from ..physics import contact, frames, vehicle_body
-from ..rotation import cross, quat_to_matrix, rotate, stack
+from ..physics.rotation import cross, quat_to_matrix, rotate, stack
 
 
 @jax.tree_util.register_dataclass

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 
 from ..physics import frames, parachute, vehicle_body
-from ..rotation import quat_from_axis_angle, quat_from_yaw_pitch, quat_to_matrix
+from ..physics.rotation import quat_from_axis_angle, quat_from_yaw_pitch, quat_to_matrix
 
 
 @jax.tree_util.register_dataclass

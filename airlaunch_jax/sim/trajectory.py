@@ -8,9 +8,9 @@ import jax.numpy as jnp
 from ..physics import frames
 from ..physics.turbulence import dryden_gusts
 from ..physics.wake_field import at_pitch
-from ..rotation import unrotate
-from ..scenario import ChuteModel
-from ..validation import validate
+from ..physics.rotation import unrotate
+from ..model.scenario import ChuteModel
+from ..model.validation import validate
 from .integrate import Running, integrate
 from .state import initial_state
 

@@ -33,7 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .physics.wake_field import FittedWake, spatial_spline
+from ..physics.wake_field import FittedWake, spatial_spline
 
 MIN_POINTS_PER_PITCH = 64
 MIN_DISTINCT_PER_AXIS = 4
@@ -409,7 +409,8 @@ def fitted_wake_meta(path):
         return json.loads(str(z["meta"]))
 
 
-SHIPPED_FIT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "wake_cfd_fit.npz")
+SHIPPED_FIT = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data",
+                           "wake_cfd_fit.npz")
 
 
 def shipped_wake(dtype=None) -> FittedWake:

@@ -17,8 +17,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from . import render_poses as rp
-from .mjcf import CANOPY_DEPTH_RATIO, canopy_radius
-from .physics import vehicle_body
+from ..crosscheck.mjcf import CANOPY_DEPTH_RATIO, canopy_radius
+from ..physics import vehicle_body
 
 HOLD_VIEW_M = (-45.0, 30.0, -35.0, 12.0)   # fixed panel: x from, x to, z from, z to (world, m)
 FOLLOW_HALF_WIDTH_M = 37.5                  # following panel, same scale as the hold panel

@@ -5,7 +5,7 @@ changes every step lives in `airlaunch_jax.sim.state`. Every float field is a Py
 so `jax.jit`, `jax.vmap` and `jax.grad` reach it; options that change array shapes or the
 code path (integer counts, the parachute model, the time grid) are static metadata.
 
-Each field's metadata holds its physical range (checked by `airlaunch_jax.validation`
+Each field's metadata holds its physical range (checked by `airlaunch_jax.model.validation`
 before tracing) and its source: a paper equation, a report, or "[est]" for an engineering
 estimate.
 """
@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import jax
 
-from .physics.wake_field import FittedWake
+from ..physics.wake_field import FittedWake
 
 
 def _param(default, lo, hi, source, *, lo_open=False, static=False):

@@ -32,7 +32,7 @@ diameter (INFLATED_DIAMETER_RATIO of the nominal) with its suspension lines draw
 initial canopy pose; the riser is a spatial tendon from a site on the nozzle to a site at the
 confluence point. Both are drawn and touch nothing: the canopy has no degrees of freedom and
 no contacts, the tendon no stiffness, so in MuJoCo's own viewer the system is shown whole
-while the vehicle's motion is gravity and contact only. In `airlaunch_jax.mjx` the canopy
+while the vehicle's motion is gravity and contact only. In `airlaunch_jax.crosscheck.mjx` the canopy
 follows the simulator's Kirchhoff equations and the riser force reaches the nozzle through
 `xfrc_applied` (docs/mjx.md says why); a renderer moves the mocap body to the canopy's pose.
 
@@ -49,10 +49,10 @@ import math
 import jax
 import numpy as np
 
-from .atmosphere import G0_MPS2
-from .physics import vehicle_body
-from .scenario import ChuteModel
-from .sim.state import initial_state
+from ..physics.atmosphere import G0_MPS2
+from ..physics import vehicle_body
+from ..model.scenario import ChuteModel
+from ..sim.state import initial_state
 
 RAIL_HALF_HEIGHT_M = 0.05    # rail boxes: thin, so that their ends are sharp edges
 RAIL_HALF_WIDTH_M = 0.05
@@ -87,7 +87,7 @@ def _tip_vertices(x_end, y, z_rail, tip_radius):
     """Body-frame vertices of a rail's skid tip: its bottom is the arc of `tip_radius` tangent to
     the rail's bottom at x_end, rising `contact.TIP_RISE_M` over `contact.tip_length`; its top is
     the rail's top. Convex, so MuJoCo's hull of these points is the tip itself."""
-    from .physics.contact import TIP_RISE_M, tip_length
+    from ..physics.contact import TIP_RISE_M, tip_length
     length = float(tip_length(tip_radius))
     pts = []
     for i in range(TIP_SEGMENTS + 1):
@@ -153,7 +153,7 @@ def _canopy_vertices(radius):
 
 def canopy_radius(chute):
     """Drawn (inflated) canopy radius, m: INFLATED_DIAMETER_RATIO of the nominal diameter."""
-    from .physics.parachute import nominal_diameter
+    from ..physics.parachute import nominal_diameter
     return 0.5 * INFLATED_DIAMETER_RATIO * float(nominal_diameter(chute))
 
 
@@ -170,7 +170,7 @@ def _canopy_pose(scenario):
 
 def _canopy_xml(scenario):
     """The mocap canopy body with its dome, drawn lines and the riser's confluence site."""
-    from .physics.parachute import line_length
+    from ..physics.parachute import line_length
     c = scenario.chute
     pos, quat = _canopy_pose(scenario)
     radius = canopy_radius(c)
@@ -309,7 +309,7 @@ def to_mjcf(scenario, *, stiff=True, timestep_s=5e-4, mjx=False) -> str:
        along the floor, y to the left, z up normal to the floor. The carrier flies level at
        pitch {float(carrier.pitch_deg)!r} deg, so gravity in this frame is
        (-g sin(pitch), 0, -g cos(pitch)) with g = {G0_MPS2!r} m/s^2. No air loads; the parachute,
-       if any, is drawn and exerts no force (see airlaunch_jax/mjcf.py). -->
+       if any, is drawn and exerts no force (see airlaunch_jax/crosscheck/mjcf.py). -->
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
   <visual>
     <!-- offscreen buffer for the renderer (airlaunch render), and a far clipping plane that

@@ -1,6 +1,6 @@
 """Tolerances of the MJX cross-validation, each with its reason, and the comparison itself.
 
-The simulator and `airlaunch_jax.mjx` share every load (air loads, wake, parachute, riser,
+The simulator and `airlaunch_jax.crosscheck.mjx` share every load (air loads, wake, parachute, riser,
 restraint) and every observable; they differ in the vehicle's rigid-body integration (RK4
 at 10 ms against MJX's implicit-in-velocity Euler at 1 ms, loads held over each step) and in
 the hold's contact mechanics: the simulator's compliant, smoothed penalty contacts (the sill

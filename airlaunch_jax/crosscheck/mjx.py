@@ -40,19 +40,19 @@ import mujoco
 with contextlib.redirect_stdout(io.StringIO()):
     from mujoco import mjx
 
-from .atmosphere import air_data
+from ..physics.atmosphere import air_data
 from .mjcf import to_mjcf
-from .physics import contact, frames, vehicle_aero
-from .rotation import quat_normalize
-from .scenario import ChuteModel
-from .sim import dynamics
-from .sim.integrate import start_running, update_running
-from .sim.metrics import metrics_of_running
-from .sim.observe import observe
-from .sim.state import BodyState, State, initial_state
-from .sim.trajectory import Trajectory, default_key, gust_table, trajectory_of
-from .sim.trajectory import _grid as sim_grid
-from .validation import validate
+from ..physics import contact, frames, vehicle_aero
+from ..physics.rotation import quat_normalize
+from ..model.scenario import ChuteModel
+from ..sim import dynamics
+from ..sim.integrate import start_running, update_running
+from ..sim.metrics import metrics_of_running
+from ..sim.observe import observe
+from ..sim.state import BodyState, State, initial_state
+from ..sim.trajectory import Trajectory, default_key, gust_table, trajectory_of
+from ..sim.trajectory import _grid as sim_grid
+from ..model.validation import validate
 
 MJX_TIMESTEP_S = 5e-4   # converged: within 0.2 deg and 0.2 % of a 0.25 ms step (docs/mjx.md, section 4)
 VEHICLE_BODY = 1        # the vehicle's body id in the scene: the first body after the world (checked)

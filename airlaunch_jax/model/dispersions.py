@@ -8,7 +8,7 @@ dispersed.
 
 Checks happen before anything is traced, each naming the key: an unknown field, a static
 or switched-off one, a malformed entry, and a spread that lets a sample leave the field's
-physical range (the range in `airlaunch_jax.scenario`). A normal distribution reaches its
+physical range (the range in `airlaunch_jax.model.scenario`). A normal distribution reaches its
 mean +- 6 std in about one sample in 5e8; one whose 6-std span leaves the range is refused,
 with a truncated normal suggested. Each field's extreme values are also run through
 `validate`, so a spread that would break the time step's stability bound is refused too.

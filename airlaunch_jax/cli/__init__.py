@@ -13,7 +13,7 @@ import argparse
 import os
 import sys
 
-from .sim.metrics import NAMES
+from ..sim.metrics import NAMES
 
 _UNITS = {"_dps": "deg/s", "_deg": "deg", "_s": "s", "_m": "m"}
 
@@ -34,14 +34,14 @@ def _metrics_table(values):
 
 
 def _load(path):
-    from .scenario_toml import load_scenario
+    from ..io.scenario_toml import load_scenario
     return load_scenario(path)
 
 
 def _cmd_run(args):
-    from . import ScenarioError, default_scenario, metrics, simulate
-    from .plotting import plot_trajectory
-    from .studies import metrics_dict, varied_values, write_metrics_csv
+    from .. import ScenarioError, default_scenario, metrics, simulate
+    from ..pictures.plotting import plot_trajectory
+    from ..studies.paper import metrics_dict, varied_values, write_metrics_csv
 
     try:
         scenario = _load(args.scenario) if args.scenario else default_scenario()
@@ -72,7 +72,7 @@ def _cmd_run(args):
 
 
 def _cmd_study(args):
-    from .studies import run_studies
+    from ..studies.paper import run_studies
 
     results = run_studies(out_dir=args.out, progress=lambda line: print(line, flush=True))
     with open(os.path.join(args.out, "study_trends.md")) as f:
@@ -84,7 +84,7 @@ def _cmd_study(args):
 
 
 def _cmd_export_mjcf(args):
-    from . import ScenarioError, default_scenario, to_mjcf, validate
+    from .. import ScenarioError, default_scenario, to_mjcf, validate
 
     try:
         scenario = _load(args.scenario) if args.scenario else default_scenario()
@@ -103,7 +103,7 @@ def _cmd_export_mjcf(args):
 
 
 def _cmd_fit_wake(args):
-    from .wake_fit import WakeTableError, fit_wake, load_table_file, save_fitted_wake
+    from ..wake.fit import WakeTableError, fit_wake, load_table_file, save_fitted_wake
 
     try:
         table = load_table_file(args.table)
@@ -143,13 +143,13 @@ def _size(text):
 
 def _cmd_render(args):
     """The extraction in pictures: a 2-D side view (matplotlib) and a 3-D video (MuJoCo)."""
-    from . import ScenarioError, default_scenario, metrics, simulate, validate
+    from .. import ScenarioError, default_scenario, metrics, simulate, validate
 
     want_3d, want_2d = args.only in (None, "3d"), args.only in (None, "2d")
     gl_problem = None
     if want_3d:
         # before anything imports mujoco: its OpenGL back end is fixed at import
-        from .render3d import RenderUnavailable, ffmpeg_exe, gl_backend
+        from ..pictures.render3d import RenderUnavailable, ffmpeg_exe, gl_backend
         try:
             backend = gl_backend()
             ffmpeg_exe()
@@ -165,7 +165,7 @@ def _cmd_render(args):
         source = args.scenario or "built-in default scenario"
         print(f"simulating {source} with {'MJX' if args.engine == 'mjx' else 'the simulator'} ...", flush=True)
         if args.engine == "mjx":
-            from .mjx import mjx_simulate
+            from ..crosscheck.mjx import mjx_simulate
             traj = mjx_simulate(scenario)
         else:
             traj = simulate(scenario)
@@ -182,7 +182,7 @@ def _cmd_render(args):
     title = f"{source}, {'MJX' if args.engine == 'mjx' else 'simulator'}"
     written = []
     if want_2d:
-        from .animation2d import animate, still
+        from ..pictures.animation2d import animate, still
         w, h = args.size_2d
         gif = os.path.join(args.out, "extraction_2d.gif")
         png = os.path.join(args.out, "extraction_2d.png")
@@ -191,7 +191,7 @@ def _cmd_render(args):
         written += [gif, png]
         print(f"2-D: {n} frames at {args.fps} fps", flush=True)
     if want_3d and gl_problem is None:
-        from .render3d import render_video
+        from ..pictures.render3d import render_video
         w, h = args.size_3d
         mp4 = os.path.join(args.out, "extraction_3d.mp4")
         png = os.path.join(args.out, "extraction_3d.png")
@@ -204,9 +204,10 @@ def _cmd_render(args):
 
 
 def _cmd_montecarlo(args):
-    from . import ScenarioError, default_scenario
-    from .dispersions import default_dispersions, load_dispersions
-    from .montecarlo import MonteCarloError, SuccessCriteria, failure_drivers, monte_carlo, summarise, write_report
+    from .. import ScenarioError, default_scenario
+    from ..model.dispersions import default_dispersions, load_dispersions
+    from ..montecarlo import (MonteCarloError, SuccessCriteria, failure_drivers, monte_carlo, summarise,
+                              write_report)
 
     multi = (args.coordinator, args.num_processes, args.process_id)
     if any(v is not None for v in multi):
@@ -271,12 +272,12 @@ def _cmd_optimise(args):
     import jax.numpy as jnp
     import numpy as np
 
-    from . import ScenarioError, default_scenario, simulate
-    from .dispersions import default_dispersions, load_dispersions
-    from .optimise import Objective, Problem, check_variables, loss, optimise
-    from .plotting import plot_loss_map, plot_study
-    from .scenario_toml import save_scenario
-    from .studies import metrics_dict
+    from .. import ScenarioError, default_scenario, simulate
+    from ..model.dispersions import default_dispersions, load_dispersions
+    from ..design.optimise import Objective, Problem, check_variables, loss, optimise
+    from ..pictures.plotting import plot_loss_map, plot_study
+    from ..io.scenario_toml import save_scenario
+    from ..studies.paper import metrics_dict
 
     try:
         scenario = _load(args.scenario) if args.scenario else default_scenario()
@@ -312,8 +313,8 @@ def _cmd_optimise(args):
         print(f"loss map: {args.grid} x {args.grid} runs ...", flush=True)
         b = check_variables(scenario, variables)
         problem = Problem(scenario, tuple(b), tuple(b.values()), Objective())
-        from .sim.metrics import metrics_of_running
-        from .sim.trajectory import run_to_end
+        from ..sim.metrics import metrics_of_running
+        from ..sim.trajectory import run_to_end
 
         def cell(xy):
             m = metrics_of_running(run_to_end(problem.design(xy), jax.random.key(0), axis_name="cells"))
@@ -338,8 +339,8 @@ def _cmd_optimise(args):
 
 
 def _cmd_wake_cfd(args):
-    from .cfd import OpenFOAMError, run_wake_cfd
-    from .cfd.geometry import GeometryError
+    from ..wake.cfd import OpenFOAMError, run_wake_cfd
+    from ..wake.cfd.geometry import GeometryError
 
     mesh = "fine" if args.fine else "finest" if args.finest else "coarse" if args.coarse else "production"
     try:
@@ -374,7 +375,7 @@ def _parser():
                         help="output file (default: scene.xml)")
     export.set_defaults(func=_cmd_export_mjcf)
     fw = sub.add_parser("fit-wake", help="fit a smooth wake field to a flow-field table (CSV or the CFD dataset)")
-    fw.add_argument("table", metavar="TABLE", help="CSV table (format: airlaunch_jax.wake_fit) or a CFD dataset .npz")
+    fw.add_argument("table", metavar="TABLE", help="CSV table (format: airlaunch_jax.wake.fit) or a CFD dataset .npz")
     fw.add_argument("--out", metavar="FILE.npz", required=True, help="the fitted wake to write")
     fw.add_argument("--spacing", type=float, nargs=3, default=(2.0, 1.0, 1.0), metavar=("DX", "DY", "DZ"),
                     help="spline node spacing, m (default 2 1 1)")

@@ -18,8 +18,8 @@ import mujoco
 import numpy as np
 
 from .mjcf import jax_float64, to_mjcf
-from .physics import contact, vehicle_body
-from .rotation import quat_to_matrix
+from ..physics import contact, vehicle_body
+from ..physics.rotation import quat_to_matrix
 
 
 def _carrier_to_world(pitch_deg):

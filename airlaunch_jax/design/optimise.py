@@ -25,14 +25,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .dispersions import (Dispersions, Fixed, Normal, TruncatedNormal, Uniform, _field_meta, get_path,
-                          sample_numbers, set_path)
-from .montecarlo import SuccessCriteria, sample_key, TURBULENCE_SALT
-from .sim import integrate
-from .sim.metrics import metrics_of_running
-from .sim.trajectory import run_to_end
-from .smooth import ramp
-from .validation import ScenarioError, validate
+from ..model.dispersions import (Dispersions, Fixed, Normal, TruncatedNormal, Uniform, _field_meta,
+                                 get_path, sample_numbers, set_path)
+from ..montecarlo import SuccessCriteria, sample_key, TURBULENCE_SALT
+from ..sim import integrate
+from ..sim.metrics import metrics_of_running
+from ..sim.trajectory import run_to_end
+from ..physics.smooth import ramp
+from ..model.validation import ScenarioError, validate
 
 
 class OptimiseError(ScenarioError):
@@ -425,8 +425,8 @@ def optimise(scenario, variables, objective=None, dispersions=None, n_samples=25
     design = scenario
     for p, v in values.items():
         design = set_path(design, p, v)
-    from .sim.metrics import metrics as _metrics
-    from .sim.trajectory import simulate
+    from ..sim.metrics import metrics as _metrics
+    from ..sim.trajectory import simulate
     m = _metrics(simulate(design))
     return Optimum(values=values, scenario=design, metrics=m, loss=best["loss"], converged=converged,
                    message=message, history=history, robust=dispersions is not None)
@@ -447,7 +447,7 @@ def projected_gradient_norm(g_u, u, bounds):
 
 def _segments(scenario):
     """Checkpointed segments for reverse mode: about sqrt(steps), dividing the step count."""
-    from .sim.trajectory import _grid
+    from ..sim.trajectory import _grid
     n, k = _grid(scenario.sim)
     total = n * k
     s = int(math.isqrt(total))

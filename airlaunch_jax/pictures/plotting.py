@@ -14,8 +14,8 @@ from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from .scenario import Hold, Vehicle
-from .sim.metrics import metrics as _metrics
+from ..model.scenario import Hold, Vehicle
+from ..sim.metrics import metrics as _metrics
 
 IGNITION_WINDOW_DEG = (75.0, 90.0)   # paper: ignition at 75-90 deg pitch, rate near zero
 CLEARANCE_YLIM_M = (-0.5, 5.0)       # the gap grows without bound once the vehicle is out

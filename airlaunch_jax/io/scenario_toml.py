@@ -17,8 +17,8 @@ import tomllib
 import types
 import typing
 
-from .scenario import Scenario
-from .validation import ScenarioError, validate
+from ..model.scenario import Scenario
+from ..model.validation import ScenarioError, validate
 
 _HEADER = ("# airlaunch_jax scenario: one extraction of a launch vehicle from a cargo hold.\n"
            "# Keys carry their units; a missing key takes the default; comments give the allowed\n"
@@ -172,7 +172,7 @@ def _convert(where, tp, value):
 def _wake_from_toml(where, value, base_dir):
     """aero.wake: "analytic", "cfd" (the shipped fit) or a fitted wake's .npz path (relative to
     the scenario file's folder)."""
-    from .wake_fit import WakeTableError, load_fitted_wake, shipped_wake
+    from ..wake.fit import WakeTableError, load_fitted_wake, shipped_wake
     if not isinstance(value, str):
         raise ScenarioError(f"{where}: expected a string, \"analytic\", \"cfd\" or a fitted wake's .npz "
                             f"path; got {_toml_type(value)} {value!r}")

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .physics import parachute, vehicle_body
+from ..physics import parachute, vehicle_body
 
 
 def _f(x):

@@ -40,15 +40,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .dispersions import (Dispersions, DispersionError, Fixed, describe, dispersions_to_toml, path_salt,
-                          sample_numbers)
-from .mc_plots import convergence_points, wilson_interval   # Wilson, JASA 22 (1927); no jax there
-from .scenario_toml import scenario_to_toml
-from .sim import integrate
-from .sim.metrics import NAMES, Metrics, metrics_of_running
-from .sim.trajectory import run_to_end
-from .smooth import smooth_min
-from .validation import validate
+from ..model.dispersions import (Dispersions, DispersionError, Fixed, describe, dispersions_to_toml,
+                                 path_salt, sample_numbers)
+from ..pictures.montecarlo import convergence_points, wilson_interval   # Wilson, JASA 22 (1927); no jax there
+from ..io.scenario_toml import scenario_to_toml
+from ..sim import integrate
+from ..sim.metrics import NAMES, Metrics, metrics_of_running
+from ..sim.trajectory import run_to_end
+from ..physics.smooth import smooth_min
+from ..model.validation import validate
 
 FORMAT = "airlaunch_jax monte carlo table, version 1"
 TURBULENCE_SALT = path_salt("turbulence realisation")
@@ -1018,7 +1018,7 @@ def write_report(result, scenario, dispersions, out_dir, drivers=None, title="Mo
     The counts, quantiles and convergence curve cover every sample (`summarise`, streamed
     from disk for a run kept there); the scatter plots and histograms draw the first
     `FIGURE_SAMPLES` samples of a larger run (`load_head`), so the memory stays bounded."""
-    from .mc_plots import plot_monte_carlo
+    from ..pictures.montecarlo import plot_monte_carlo
     summary = summarise(result) if summary is None else summary
     os.makedirs(out_dir, exist_ok=True)
     path = os.path.join(out_dir, "summary.md")

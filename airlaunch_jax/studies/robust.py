@@ -5,13 +5,13 @@ Optimises carrier pitch and drag area of the default scenario twice, nominally a
 `n` fresh samples (seed 1, disjoint from the training draws) around each optimum, its
 dispersed design variables centred on it, and writes the comparison with Wilson intervals.
 
-    python -m airlaunch_jax.robust_study --n 10000 --n-train 32 --steps 15 --out results/optimise_robust.md
+    python -m airlaunch_jax.studies.robust --n 10000 --n-train 32 --steps 15 --out results/optimise_robust.md
 """
 import argparse
 import time
 
-from . import default_dispersions, default_scenario, monte_carlo
-from .optimise import dispersions_about, optimise
+from .. import default_dispersions, default_scenario, monte_carlo
+from ..design.optimise import dispersions_about, optimise
 
 VARIABLES = {"carrier.pitch_deg": (3.0, 8.0), "chute.drag_area_m2": (1.0, 6.0)}
 

@@ -15,10 +15,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scenario import default_scenario
-from .sim.metrics import NAMES, metrics
-from .sim.trajectory import simulate
-from .validation import validate
+from ..model.scenario import default_scenario
+from ..sim.metrics import NAMES, metrics
+from ..sim.trajectory import simulate
+from ..model.validation import validate
 
 IGNITION_WINDOW_DEG = (75.0, 90.0)   # paper: ignition at 75-90 deg pitch, rate near zero
 
@@ -262,7 +262,7 @@ def trend_report_markdown(rows):
     marginal = sum(r.marginal for r in rows)
     return (
         "# Source paper trends against this simulator\n\n"
-        "Cases from `airlaunch_jax.studies.STUDIES`; figures from `study_metrics.csv` "
+        "Cases from `airlaunch_jax.studies.paper.STUDIES`; figures from `study_metrics.csv` "
         "(`study_3_1.png`, `study_3_2.png`, `study_3_3.png` show the time histories). "
         "Orderings are strict; a NaN or missing value fails its claim. The ignition point is "
         "the first pitch peak after exit; where none occurs before the end of the span the "
@@ -328,7 +328,7 @@ def run_studies(out_dir="results", progress=print):
     study_trends.md. progress: called with one line per case (None: silent). A scenario
     that occurs in several studies is simulated once. Returns [(trend claim, holds)].
     """
-    from .plotting import plot_study   # matplotlib only when figures are drawn
+    from ..pictures.plotting import plot_study   # matplotlib only when figures are drawn
 
     say = progress if progress is not None else (lambda _line: None)
     os.makedirs(out_dir, exist_ok=True)

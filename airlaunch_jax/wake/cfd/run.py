@@ -18,8 +18,7 @@ from .case import (FreeStream, mesh_settings, validate_free_stream, write_flow_c
                    check_pitch)
 from .dataset import FIELDS, grid_axes, sample_points, save_wake_dataset
 from .geometry import CarrierGeometry, validate_geometry
-from .openfoam import (OpenFOAMError, last_time, openfoam_version, require_openfoam, residual_history,
-                       run_tool)
+from .openfoam import OpenFOAMError, last_time, openfoam_version, require_openfoam, residual_history, run_tool
 
 DEFAULT_ANGLES_DEG = (2.0, 3.0, 5.0, 6.5, 8.0)
 TOOLS = ("blockMesh", "snappyHexMesh", "simpleFoam", "decomposePar", "reconstructPar", "postProcess")

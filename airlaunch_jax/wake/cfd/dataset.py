@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-DATASET_PATH = os.path.join(os.path.dirname(os.path.dirname(__file__)), "data", "wake_cfd.npz")
+DATASET_PATH = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "data",
+                            "wake_cfd.npz")
 FIELDS = ("u_over_v", "v_over_v", "w_over_v", "turbulence_intensity")
 # The symmetry plane itself is a mesh boundary; the y = 0 row is sampled this far off it.
 Y0_OFFSET_M = 0.02

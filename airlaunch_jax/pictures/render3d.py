@@ -21,7 +21,7 @@ import sys
 import numpy as np
 
 from . import render_poses as rp
-from .mjcf import to_mjcf
+from ..crosscheck.mjcf import to_mjcf
 
 BACKENDS = ("egl", "osmesa")
 INSTALL_HINT = ("install an offscreen OpenGL: on Debian or Ubuntu `sudo sh tools/install_render_deps.sh` "

@@ -1,6 +1,6 @@
 """Checks of a scenario before tracing: every refusal names the field, its value and the range.
 
-Ranges live in each field's metadata (`airlaunch_jax.scenario`). Traced values (inside jit,
+Ranges live in each field's metadata (`airlaunch_jax.model.scenario`). Traced values (inside jit,
 vmap or grad) cannot be inspected and pass through; they were checked where they were made
 concrete, or are the caller's responsibility.
 """
@@ -10,9 +10,9 @@ import math
 import jax
 import numpy as np
 
-from .atmosphere import G0_MPS2, density
-from .physics import parachute, vehicle_body
-from .physics.riser import stiffness as riser_stiffness
+from ..physics.atmosphere import G0_MPS2, density
+from ..physics import parachute, vehicle_body
+from ..physics.riser import stiffness as riser_stiffness
 from .scenario import ChuteModel, Scenario
 
 
@@ -141,7 +141,7 @@ def validate(scenario):
 
 def _check_wake(scenario):
     """A fitted wake: its arrays well formed, and a concrete carrier pitch inside its angles."""
-    from .physics.wake_field import FittedWake
+    from ..physics.wake_field import FittedWake
     wake = None if scenario.aero is None else scenario.aero.wake
     if wake is None:
         return

@@ -1,0 +1,1 @@
+"""Design optimisation: the loss, the optimiser and its compiled programs."""

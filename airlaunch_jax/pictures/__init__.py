@@ -1,0 +1,1 @@
+"""Figures and animations; nothing here is imported by the physics."""

@@ -1,0 +1,1 @@
+"""Studies: the source paper's three, and nominal against robust design."""

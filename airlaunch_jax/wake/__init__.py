@@ -1,0 +1,1 @@
+"""The carrier's wake as data: the CFD case and dataset, and the fitted field."""
