@@ -13,6 +13,7 @@ from .io.scenario_toml import load_scenario, save_scenario
 from .sim.metrics import Metrics, metrics
 from .sim.trajectory import Trajectory, for_flight, simulate
 from .sim.integrate import StepInfo, step
+from .sim.options import Options, OptionsError
 from .sim.state import BodyState, State, initial_state
 from .model.validation import ScenarioError, validate
 from .physics.wake import wake_velocity
@@ -28,4 +29,4 @@ __all__ = ["Aero", "Carrier", "Chute", "ChuteModel", "Hold", "Scenario", "Sim", 
            "monte_carlo", "MonteCarloResult", "SuccessCriteria", "failure_drivers",
            "Objective", "OptimiseError", "Optimum", "loss", "optimise",
            "wake_velocity", "FittedWake", "FitReport", "WakeTable", "WakeTableError", "fit_wake",
-           "load_fitted_wake", "load_wake_table", "save_fitted_wake"]
+           "load_fitted_wake", "load_wake_table", "save_fitted_wake", "Options", "OptionsError"]

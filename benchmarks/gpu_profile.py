@@ -4,7 +4,7 @@ compiled program's kernels per step (from its HLO), and a kernel trace of one bl
     python -m benchmarks.gpu_profile --out DIR [--blocks 32768 131072] [--hlo 131072]
                                      [--trace 32768]
 
-For each block size B it compiles the program one device runs (`montecarlo._batch_fn`) for
+For each block size B it compiles the program one device runs (`montecarlo.program._batch_fn`) for
 one block, runs it twice and times the second run: seconds per step, and sample-steps/s. If
 the time per step grows with B the program is bound by the kernels' work (memory traffic or
 arithmetic); if it does not, by their number (launch and synchronisation). `--hlo B` writes
@@ -26,8 +26,7 @@ import jax
 import jax.numpy as jnp
 
 import airlaunch_jax as aj
-from airlaunch_jax import montecarlo as mc
-from airlaunch_jax.sim import integrate
+from airlaunch_jax.montecarlo.program import _batch_fn, _float_dtype
 
 from . import hlo_stats, suite
 from .bench_simulate import _median_time, machine
@@ -37,8 +36,8 @@ def compiled_block(block):
     base, disp = aj.default_scenario(), aj.default_dispersions()
     idx = jnp.arange(block, dtype=jnp.int32)
     t0 = time.perf_counter()
-    args = (idx, 0, base, disp.numbers(mc._float_dtype()), 1)
-    c = mc._batch_fn(disp, block).lower(*args).compile()
+    args = (idx, 0, base, disp.numbers(_float_dtype()), 1)
+    c = _batch_fn(disp, block, suite.options()).lower(*args).compile()
     return c, args, time.perf_counter() - t0
 
 
@@ -86,15 +85,9 @@ def main(argv=None):
     ap.add_argument("--hlo", type=int, default=None, help="block whose HLO and kernel table to write")
     ap.add_argument("--trace", type=int, default=None, help="block to run under the profiler")
     ap.add_argument("--label", default="", help="name of this variant (e.g. its XLA_FLAGS)")
-    ap.add_argument("--stages", choices=["loop", "unrolled"], default=None,
-                    help="the RK4 stages as a loop or in line (default: the Monte Carlo's own choice)")
-    ap.add_argument("--branches", choices=["groups", "step", "none"], default=None,
-                    help="how a step skips contact (sim.integrate.CONTACT_BRANCHES; default: its own)")
+    suite.add_options_args(ap)
     a = ap.parse_args(argv)
-    if a.branches is not None:
-        integrate.CONTACT_BRANCHES = a.branches
-    if a.stages is not None:
-        mc.MC_UNROLL_STAGES = a.stages == "unrolled"
+    suite.OPTIONS[0] = suite.options_from_args(a)
     os.makedirs(a.out, exist_ok=True)
     suite._ROWS_FILE[:] = [os.path.join(a.out, "rows.jsonl")]    # each row kept as it is measured
     tag = "".join(ch if ch.isalnum() else "-" for ch in a.label)
@@ -103,7 +96,7 @@ def main(argv=None):
     steps = int(round(s.sim.duration_s / s.sim.dt_s))
     dev = jax.devices()[0]
     suite._log(dict(machine=dict(machine(), device=str(getattr(dev, "device_kind", dev.platform))),
-                     label=a.label, forms=suite.program_forms(), step_unroll=integrate.STEP_UNROLL))
+                     label=a.label, forms=suite.program_forms()))
     for block in sorted(set(a.blocks + [b for b in (a.hlo, a.trace) if b])):
         try:
             c, args, comp = compiled_block(block)

@@ -38,9 +38,8 @@ import numpy as np
 
 import airlaunch_jax as aj
 from airlaunch_jax import montecarlo as mc
-from airlaunch_jax.physics import rotation
+from airlaunch_jax.montecarlo.program import _batch_fn, _float_dtype
 from airlaunch_jax.physics.contact import Gate
-from airlaunch_jax.sim import integrate
 from airlaunch_jax.sim.dynamics import derivatives
 from airlaunch_jax.sim.integrate import step
 from airlaunch_jax.sim.metrics import NAMES, metrics_of_running
@@ -72,12 +71,35 @@ def _log(row):
     return row
 
 
+# The program options of this run (`--stages`, `--contact-branches`, `--vector-form`,
+# `--step-unroll`): every program the suite builds takes them.
+OPTIONS = [aj.Options()]
+
+
+def options():
+    return OPTIONS[0]
+
+
+def options_from_args(a):
+    """An `Options` from the parsed `add_options_args` flags."""
+    return aj.Options(stages=a.stages, contact_branches=a.contact_branches, vector_form=a.vector_form,
+                      step_unroll=a.step_unroll)
+
+
+def add_options_args(ap):
+    d = aj.Options()
+    ap.add_argument("--stages", choices=["auto", "loop", "unrolled"], default=d.stages,
+                    help="Options.stages of every program built (default: %(default)s)")
+    ap.add_argument("--contact-branches", choices=["groups", "step", "none"], default=d.contact_branches)
+    ap.add_argument("--vector-form", choices=["stack", "sum"], default=d.vector_form)
+    ap.add_argument("--step-unroll", type=int, default=d.step_unroll)
+
+
 def program_forms():
-    """The switches that change the compiled program but not its results (stage forms, contact
-    branches, vector form, XLA's flags), so that rows of variants run side by side say which is
-    which."""
-    return dict(stages=integrate.STAGES, mc_stages_unrolled=mc.mc_unroll_stages(),
-                contact_branches=integrate.CONTACT_BRANCHES, vector_form=rotation.VECTOR_FORM,
+    """What changes the compiled programs but not their results (the options, as the Monte
+    Carlo block resolves them, and XLA's flags), so that rows of variants run side by side say
+    which is which."""
+    return dict(options=options().as_dict(), mc_options=mc.batch_options(options()).as_dict(),
                 xla_flags=os.environ.get("XLA_FLAGS", ""))
 
 
@@ -151,7 +173,7 @@ def bench_accuracy(dtype):
         out = []
         for _, s in cases:
             s = dataclasses.replace(s, sim=dataclasses.replace(s.sim, dt_s=s.sim.dt_s * dt_factor))
-            m = metrics_of_running(jax.jit(lambda sc: run_to_end(sc, jax.random.key(0)))(s))
+            m = metrics_of_running(jax.jit(lambda sc: run_to_end(sc, jax.random.key(0), options=options()))(s))
             out.append({n: float(getattr(m, n)) for n in NAMES})
         return out
     worst, rows = compare(run=at(1.0), reference=at(1.0 / 8.0), labels=[c[0] for c in cases])
@@ -166,7 +188,7 @@ def bench_single(dtype, reps):
     key = jax.random.key(0)
     from airlaunch_jax.sim.trajectory import _calm, _simulate
     calm = _calm(s)         # as `simulate` compiles it: calm air without the gust generator
-    c, compile_s = _compiled(lambda sc, k: _simulate(sc, k, None, calm), s, key)
+    c, compile_s = _compiled(lambda sc, k: _simulate(sc, k, None, calm, options()), s, key)
     run_s = _time(lambda: c(s, key), reps)
     return _log(dict(what="single", dtype=dtype, compile_s=round(compile_s, 3), run_ms=round(1e3 * run_s, 2),
                      steps=_steps(s), steps_per_s=round(_steps(s) / run_s)))
@@ -180,8 +202,8 @@ def bench_batch(n, dtype, block=None, reps=1):
     block = min(mc.default_block_size() if block is None else block, n)
     per_chunk = min(n, block * max(1, 65536 // block))
     per_chunk -= per_chunk % block
-    fn = mc._batch_fn(disp, block)
-    numbers = disp.numbers(mc._float_dtype())
+    fn = _batch_fn(disp, block, options())
+    numbers = disp.numbers(_float_dtype())
     seed = 0
 
     def run_all(first=False):
@@ -244,7 +266,7 @@ def bench_gradients(dtype, reps):
 
     def pitch_of(fields, segments=None):
         return lambda x: metrics_of_running(run_to_end(_set(s, x, fields), jax.random.key(0),
-                                                       segments=segments)).ignition_pitch_deg
+                                                       segments=segments, options=options())).ignition_pitch_deg
     x2 = _x0(s, two, dt)
     c, comp = _compiled(jax.jacfwd(pitch_of(two)), x2)
     rows.append(_log(dict(what="forward 2", dtype=dtype, compile_s=round(comp, 2),
@@ -271,7 +293,8 @@ def bench_robust(n, dtype, reps):
     def objective(x):
         def one(vals, key):
             sc = _set(disp.apply(base, vals), x, fields)
-            m = metrics_of_running(run_to_end(sc, jax.random.fold_in(key, mc.TURBULENCE_SALT), axis_name="s"))
+            m = metrics_of_running(run_to_end(sc, jax.random.fold_in(key, mc.TURBULENCE_SALT), axis_name="s",
+                                                  options=options()))
             return (m.ignition_pitch_deg - 82.5) ** 2
         return jnp.mean(jax.vmap(one, axis_name="s")(values, keys))
     x = _x0(base, fields, dt)
@@ -292,9 +315,10 @@ def bench_flops(dtype, n=1024):
     xs = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (n,) + a.shape), x0)
     for label, gate in (("contact", Gate(True, False)), ("clear", Gate(False, False))):
         # XLA counts a loop's body once: the step (its stage loop inside, so this one counts the
-        # loop form whatever AIRLAUNCH_STAGES says; the unrolled form is the same arithmetic)
-        # plus three more stages
-        f = jax.vmap(lambda y, g=gate: step(y, 0.0, s.sim.dt_s, ip, s, contact_gate=g, unroll_stages=False)[0])
+        # loop form whatever the options say; the unrolled form is the same arithmetic) plus
+        # three more stages
+        loop = dataclasses.replace(options(), stages="loop")
+        f = jax.vmap(lambda y, g=gate: step(y, 0.0, s.sim.dt_s, ip, s, contact_gate=g, options=loop)[0])
         d = jax.vmap(lambda y, g=gate: derivatives(y, 0.0, ip, s, None, g)[0])
         (fs, ts), (fd, td) = _cost(_compiled(f, xs)[0]), _cost(_compiled(d, xs)[0])
         out[label] = dict(flops=(fs + 3 * fd) / n, transcendentals=(ts + 3 * td) / n)
@@ -395,7 +419,9 @@ def main(argv=None):
                     help="sections to leave out (e.g. in a second run on the same machine)")
     ap.add_argument("--project-rate", type=float, default=None,
                     help="the project's simulated s/s at the MJX batch, from an earlier run (with --sizes none)")
+    add_options_args(ap)
     args = ap.parse_args(argv)
+    OPTIONS[0] = options_from_args(args)
     if args.out:
         os.makedirs(args.out, exist_ok=True)
         _ROWS_FILE[:] = [os.path.join(args.out, "rows.jsonl")]

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as al
+from airlaunch_jax import Options, OptionsError
 from airlaunch_jax.physics import contact
 from airlaunch_jax.physics.rotation import (quat_from_axis_angle, quat_multiply, quat_normalize,
                                             quat_to_matrix, rotate)
@@ -176,42 +177,44 @@ def _assert_same_flight(other, ref):
         assert np.isclose(a, b, rtol=1e-9, atol=1e-9, equal_nan=True), (n, a, b)
 
 
-def test_unrolled_stages_give_the_same_flight(short):
-    """The four RK4 stages written in line (the Monte Carlo's and an accelerator's form) against
-    the stage loop, float64: the same arithmetic up to the order of the additions."""
-    loop = metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0), unroll_stages=False))(short))
-    unrolled = metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0), unroll_stages=True))(short))
-    _assert_same_flight(unrolled, loop)
+def _flight(scenario, options=None):
+    return metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0), options=options))(scenario))
 
 
-@pytest.mark.parametrize("module, name, value", [
-    ("airlaunch_jax.sim.integrate", "CONTACT_BRANCHES", "step"),
-    ("airlaunch_jax.sim.integrate", "CONTACT_BRANCHES", "none"),
-    ("airlaunch_jax.physics.rotation", "VECTOR_FORM", "sum")])
-def test_compile_forms_give_the_same_flight(short, monkeypatch, module, name, value):
-    """Against the defaults: one contact branch a step, or none (every contact group at every
-    step; the skipped parts are exactly zero), and the small vectors summed from one-hot
-    constants instead of stacked (each vector exact): only rounding may differ."""
-    import importlib
-    run = lambda: metrics_of_running(jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(short))
-    ref = run()
-    monkeypatch.setattr(importlib.import_module(module), name, value)
-    _assert_same_flight(run(), ref)
+@pytest.mark.parametrize("options", [Options(stages="unrolled"), Options(contact_branches="step"),
+                                     Options(contact_branches="none"), Options(vector_form="sum"),
+                                     Options(step_unroll=3)], ids=repr)
+def test_every_program_option_gives_the_same_flight(short, options):
+    """Against the defaults (the stage loop, a branch per contact group, stacked vectors, one
+    step a loop iteration): the four RK4 stages in line; one contact branch a step, or none
+    (every contact group at every step: the skipped parts are exactly zero); the small vectors
+    summed from one-hot constants (each vector exact); three steps in line. Float64: only the
+    order of the additions may differ."""
+    _assert_same_flight(_flight(short, options), _flight(short))
+
+
+def test_the_step_reads_its_options_not_a_global(short):
+    """Two forms traced in one process, one after the other and back: each program is its own
+    options' (the summed vectors and the unrolled stages change the compiled program's text)."""
+    lower = lambda o: jax.jit(lambda s: run_to_end(s, jax.random.key(0), options=o)).lower(short).as_text()
+    ref = lower(None)
+    assert lower(Options(vector_form="sum")) != ref and lower(Options(stages="unrolled")) != ref
+    assert lower(Options()) == ref
 
 
 @pytest.mark.parametrize("form", ["stack", "sum"])
-def test_vector_assembly_equals_numpy_stack_and_cross(monkeypatch, form):
+def test_vector_assembly_equals_numpy_stack_and_cross(form):
     """`rotation.stack` and `rotation.cross` in either form: exactly jnp.stack and jnp.cross."""
     from airlaunch_jax.physics import rotation
-    monkeypatch.setattr(rotation, "VECTOR_FORM", form)
     rng = np.random.default_rng(3)
     a, b, c = (jnp.asarray(rng.normal(size=(5, 2))) for _ in range(3))
-    for axis in (0, 1, -1):
-        got, want = rotation.stack([a, b, c], axis), jnp.stack([a, b, c], axis=axis)
-        assert got.shape == want.shape and bool(jnp.all(got == want)), axis
-    u, v = jnp.asarray(rng.normal(size=(7, 3))), jnp.asarray(rng.normal(size=(3,)))
-    assert bool(jnp.all(jax.jit(rotation.cross)(u, v) == jnp.cross(u, v)))
-    assert rotation.stack([jnp.float32(1.0), jnp.float32(2.0)], 0).dtype == jnp.float32
+    with rotation.vector_form(form):
+        for axis in (0, 1, -1):
+            got, want = rotation.stack([a, b, c], axis), jnp.stack([a, b, c], axis=axis)
+            assert got.shape == want.shape and bool(jnp.all(got == want)), axis
+        u, v = jnp.asarray(rng.normal(size=(7, 3))), jnp.asarray(rng.normal(size=(3,)))
+        assert bool(jnp.all(jax.jit(rotation.cross)(u, v) == jnp.cross(u, v)))
+        assert rotation.stack([jnp.float32(1.0), jnp.float32(2.0)], 0).dtype == jnp.float32
 
 
 def test_square_root_checkpointing_gives_the_same_flight(short):
@@ -223,16 +226,27 @@ def test_square_root_checkpointing_gives_the_same_flight(short):
         run_to_end(short, jax.random.key(0), segments=7 * 11 * 13)
 
 
-@pytest.mark.parametrize("name, value", [("AIRLAUNCH_STAGES", "fast"), ("AIRLAUNCH_MC_STAGES", "fast"),
-                                         ("AIRLAUNCH_STEP_UNROLL", "0"),
-                                         ("AIRLAUNCH_CONTACT_BRANCHES", "all"),
-                                         ("AIRLAUNCH_VECTOR_FORM", "concat")])
-def test_bad_compile_options_are_refused_with_their_value(name, value):
-    import os
-    import subprocess
-    import sys
-    env = dict(os.environ, **{name: value})
-    r = subprocess.run([sys.executable, "-c", "import airlaunch_jax"], env=env, capture_output=True, text=True,
-                       timeout=120)
-    assert r.returncode != 0
-    assert f"{name} = '{value}'" in r.stderr and "allowed" in r.stderr, r.stderr[-500:]
+@pytest.mark.parametrize("field, value", [("stages", "fast"), ("contact_branches", "all"),
+                                          ("vector_form", "concat"), ("step_unroll", 0), ("step_unroll", True)])
+def test_bad_options_are_refused_by_name_with_their_value(field, value):
+    with pytest.raises(OptionsError, match=rf"Options\.{field} = {value!r}: allowed"):
+        Options(**{field: value})
+    with pytest.raises(OptionsError, match="options = 'fast'"):
+        al.simulate(al.default_scenario(), options="fast")
+
+
+def test_the_package_reads_no_program_option_from_the_environment():
+    """Nothing in airlaunch_jax/ reads an AIRLAUNCH_ variable: the options are arguments."""
+    import pathlib
+    root = pathlib.Path(al.__file__).parent
+    hits = [str(p) for p in root.rglob("*.py") if "AIRLAUNCH_" in p.read_text()]
+    assert hits == []
+
+
+def test_auto_stages_resolve_per_backend_and_program():
+    o = Options()
+    assert not o.unrolled() and not o.unrolled(batched_forward=False, backend="gpu")
+    assert o.unrolled(batched_forward=True, backend="gpu") and not o.unrolled(batched_forward=True, backend="cpu")
+    assert o.resolved(True, "gpu").stages == "unrolled" and o.resolved(True, "cpu").stages == "loop"
+    assert Options(stages="unrolled").unrolled() and not Options(stages="loop").unrolled(True, "gpu")
+    assert hash(Options()) == hash(Options()) and Options() != Options(step_unroll=2)

@@ -72,7 +72,8 @@ def compute(plain=True):
         # the Monte Carlo's form of the step, the four RK4 stages in line (what a GPU compiles)
         from airlaunch_jax.sim.metrics import metrics_of_running
         from airlaunch_jax.sim.trajectory import default_key, run_to_end
-        mu = metrics_of_running(jax.jit(lambda s: run_to_end(s, default_key(), unroll_stages=True))(BASE))
+        unrolled = aj.Options(stages="unrolled")
+        mu = metrics_of_running(jax.jit(lambda s: run_to_end(s, default_key(), options=unrolled))(BASE))
         out["unrolled_metrics"] = {n: float(getattr(mu, n)) for n in NAMES}
     return out
 '''

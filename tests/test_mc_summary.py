@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from airlaunch_jax.pictures.montecarlo import convergence_curve, convergence_points
-from airlaunch_jax.montecarlo import _float_of_key, _sortable_keys, streamed_quantiles
+from airlaunch_jax.montecarlo import streamed_quantiles
+from airlaunch_jax.montecarlo.stats import _float_of_key, _sortable_keys
 
 LEVELS = (0.0, 0.01, 0.05, 0.25, 0.5, 0.95, 0.99, 1.0)
 

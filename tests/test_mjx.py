@@ -109,3 +109,20 @@ def test_mjx_refuses_an_output_interval_off_its_step():
     s = dataclasses.replace(BASE, sim=dataclasses.replace(BASE.sim, output_interval_s=0.01525))   # 30.5 steps of 0.5 ms
     with pytest.raises(ValueError, match="whole number of MJX steps"):
         mjx_simulate(s)
+
+
+def test_the_batched_mjx_program_is_cached_by_value_with_a_fitted_wake():
+    """A scenario holding a fitted wake (arrays) has a cache key: the same wake by value
+    reuses the batched program, another wake builds its own (built, not compiled: cheap)."""
+    from airlaunch_jax.crosscheck import mjx as amjx
+    from airlaunch_jax.wake.fit import shipped_wake
+    wake = shipped_wake()
+    fitted = dataclasses.replace(BASE, aero=dataclasses.replace(BASE.aero, wake=wake))
+    same = dataclasses.replace(BASE, aero=dataclasses.replace(BASE.aero, wake=jax.tree_util.tree_map(
+        lambda a: np.array(a, copy=True), wake)))
+    other = dataclasses.replace(BASE, aero=dataclasses.replace(BASE.aero, wake=jax.tree_util.tree_map(
+        lambda a: np.asarray(a) * 1.01 if np.issubdtype(np.asarray(a).dtype, np.floating) else a, wake)))
+    fn = amjx._batched(fitted, amjx.MJX_TIMESTEP_S)
+    assert amjx._batched(same, amjx.MJX_TIMESTEP_S) is fn
+    assert amjx._batched(other, amjx.MJX_TIMESTEP_S) is not fn
+    assert amjx._batched(BASE, amjx.MJX_TIMESTEP_S) is not fn

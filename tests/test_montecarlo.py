@@ -18,9 +18,10 @@ import pytest
 
 import airlaunch_jax as aj
 from airlaunch_jax.model.dispersions import Dispersions, Normal, TruncatedNormal, Uniform, default_dispersions
-from airlaunch_jax.montecarlo import (MonteCarloError, _batch_fn, SuccessCriteria, failure_drivers, load_head,
+from airlaunch_jax.montecarlo import (MonteCarloError, SuccessCriteria, failure_drivers, load_head,
                                       load_result, monte_carlo, report_markdown, run_sample, sample_inputs,
                                       sample_key, spearman, summarise, write_report)
+from airlaunch_jax.montecarlo.program import _batch_fn
 from airlaunch_jax.sim.metrics import NAMES
 
 jax.config.update("jax_enable_x64", True)
@@ -371,7 +372,7 @@ def test_drivers_gradient_matches_finite_differences(known, tmp_path):
     # their own samples' gradients. These three samples are checked at a step of 1e-5: at 1e-6
     # their central differences scatter by up to 0.5 % about the pathwise values (rounding in
     # the margin), at 1e-5 by at most 3.5e-4 (measured: 3.5e-4, 2.9e-4 and 2.0e-4; their mean 2.0e-4)
-    from airlaunch_jax.montecarlo import _drivers_fn
+    from airlaunch_jax.montecarlo.drivers import _drivers_fn
     program = _drivers_fn(CA.structure, ("chute.drag_area_m2",), WINDOW_ONLY)
     wider = Dispersions({"chute.drag_area_m2": Uniform(1.5, 4.5)})
     other = monte_carlo(KNOWN_BASE, wider, 3, seed=4, chunk_size=3, criteria=WINDOW_ONLY, progress=False)
@@ -410,7 +411,7 @@ def test_the_command_line_writes_the_report_from_the_table(tmp_path, capsys):
 
 
 def test_accelerator_blocks_are_powers_of_two_within_half_the_memory():
-    from airlaunch_jax import montecarlo as mc
+    from airlaunch_jax.montecarlo import program as mc
     per_sample = lambda itemsize: mc.BLOCK_WORDS_PER_SAMPLE * itemsize
     for limit in (2e9, 16e9, 60e9, 100e9, 1e12):
         for itemsize in (4, 8):
@@ -424,8 +425,21 @@ def test_accelerator_blocks_are_powers_of_two_within_half_the_memory():
     assert mc.accelerator_block_size(1e6, 4) == 256                         # never below 256
 
 
-def test_the_cpu_monte_carlo_keeps_the_steps_own_stage_form():
-    from airlaunch_jax import montecarlo as mc
-    assert jax.default_backend() == "cpu"
-    expected = {"auto": None, "loop": False, "unrolled": True}[os.environ.get("AIRLAUNCH_MC_STAGES", "auto")]
-    assert mc.mc_unroll_stages() is expected
+def test_the_cpu_monte_carlo_keeps_the_stage_loop_and_records_its_options(tmp_path):
+    """On the CPU "auto" stages compile the loop (the form the tests' bits come from); the
+    manifest records the options as compiled, and a resume under other options is refused,
+    naming the option."""
+    from airlaunch_jax.montecarlo import batch_options
+    assert jax.default_backend() == "cpu" and batch_options().stages == "loop"
+    s = dataclasses.replace(aj.default_scenario(), sim=dataclasses.replace(aj.default_scenario().sim,
+                                                                          duration_s=0.5))
+    d = Dispersions({"chute.drag_area_m2": Normal(3.0, 0.1)})
+    out = str(tmp_path / "run")
+    aj.monte_carlo(s, d, 8, seed=2, out=out, chunk_size=8, block_size=8, progress=False)
+    with open(os.path.join(out, "manifest.json")) as f:
+        assert json.load(f)["options"] == dict(aj.Options().as_dict(), stages="loop")
+    with pytest.raises(MonteCarloError, match=r"options\.contact_branches is 'groups' there, 'none' here"):
+        aj.monte_carlo(s, d, 8, seed=2, out=out, chunk_size=8, block_size=8, progress=False, resume=True,
+                       options=aj.Options(contact_branches="none"))
+    again = aj.monte_carlo(s, d, 8, seed=2, out=out, chunk_size=8, block_size=8, progress=False, resume=True)
+    assert again.n == 8

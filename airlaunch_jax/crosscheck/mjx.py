@@ -50,6 +50,7 @@ from ..sim.integrate import start_running, update_running
 from ..sim.metrics import metrics_of_running
 from ..sim.observe import observe
 from ..sim.state import BodyState, State, initial_state
+from ..sim.programs import ProgramCache, value_key
 from ..sim.trajectory import Trajectory, default_key, gust_table, trajectory_of
 from ..sim.trajectory import _grid as sim_grid
 from ..model.validation import validate
@@ -64,13 +65,20 @@ def _has_canopy(scenario):
 
 # ------------------------------------------------------------------------ the scene
 
-@functools.lru_cache(maxsize=16)
+# MuJoCo models of recent scenes, by their MJCF text, and the batched programs of recent
+# scenarios, by value (`sim.programs`: a scenario with a fitted wake's arrays has a key too)
+_SCENES = ProgramCache("MuJoCo scene", size=16)
+_BATCHED = ProgramCache("MJX batch", size=8)
+
+
 def _compiled(xml):
-    model = mujoco.MjModel.from_xml_string(xml)
-    data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, model.key("on_floor").id)
-    mujoco.mj_forward(model, data)
-    return model, data
+    def build():
+        model = mujoco.MjModel.from_xml_string(xml)
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, model.key("on_floor").id)
+        mujoco.mj_forward(model, data)
+        return model, data
+    return _SCENES.get(xml, build)
 
 
 def scene(scenario, timestep_s=MJX_TIMESTEP_S):
@@ -278,17 +286,19 @@ def mjx_metrics_fn(scenario, *, timestep_s=MJX_TIMESTEP_S):
     return f
 
 
-@functools.lru_cache(maxsize=8)
 def _batched(scenario, timestep_s):
     """The compiled batch function of one concrete scenario (kept, so repeated calls reuse it)."""
     import dataclasses
-    f = mjx_metrics_fn(scenario, timestep_s=timestep_s)
 
-    def one(p, ca):
-        s = dataclasses.replace(scenario, carrier=dataclasses.replace(scenario.carrier, pitch_deg=p),
-                                chute=dataclasses.replace(scenario.chute, drag_area_m2=ca))
-        return f(s)
-    return jax.jit(jax.vmap(one))
+    def build():
+        f = mjx_metrics_fn(scenario, timestep_s=timestep_s)
+
+        def one(p, ca):
+            s = dataclasses.replace(scenario, carrier=dataclasses.replace(scenario.carrier, pitch_deg=p),
+                                    chute=dataclasses.replace(scenario.chute, drag_area_m2=ca))
+            return f(s)
+        return jax.jit(jax.vmap(one))
+    return _BATCHED.get((value_key(scenario), float(timestep_s)), build)
 
 
 def batched_mjx_metrics(scenario, pitch_deg, drag_area_m2, *, timestep_s=MJX_TIMESTEP_S):

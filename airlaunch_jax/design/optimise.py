@@ -14,7 +14,6 @@ many. The run stops when the projected gradient (dL/dx times each variable's ran
 components that push a variable sitting at a bound out of it removed) and the last step (as
 fractions of each variable's range) are both small, or after `steps`.
 """
-import collections
 import dataclasses
 import math
 import sys
@@ -26,11 +25,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..model.dispersions import (Dispersions, Fixed, Normal, TruncatedNormal, Uniform, _field_meta,
-                                 get_path, sample_numbers, set_path)
-from ..montecarlo import SuccessCriteria, sample_key, TURBULENCE_SALT
-from ..sim import integrate
+                                 get_path, set_path)
+from ..montecarlo.criteria import SuccessCriteria
+from ..montecarlo.program import BATCH_AXIS, draw_sample, run_sample
 from ..sim.metrics import metrics_of_running
-from ..sim.trajectory import run_to_end
+from ..sim.options import DEFAULT, Options, options_or_default
+from ..sim.programs import ProgramCache, value_key
+from ..sim.trajectory import _grid, run_to_end, sqrt_segments
 from ..physics.smooth import ramp
 from ..model.validation import ScenarioError, validate
 
@@ -189,6 +190,7 @@ class Problem:
     chance_weight: float = 10.0          # [est] on the smooth failure probability above the allowance
     max_failure_probability: float = 0.05  # [est] allowance of the chance constraint
     segments: int | None = None          # checkpointed segments (reverse mode); None: one scan
+    options: Options = DEFAULT           # how the programs compile ("auto" stages: the loop here)
 
     def design(self, x):
         return _design(self.scenario, self.paths, x)
@@ -196,10 +198,10 @@ class Problem:
     def spec(self):
         """What a compiled program of this problem depends on (hashable): the paths, the
         dispersions' structure, the sample count, the criteria and constraint constants, the
-        segments and the step's compile options. Everything else is in `data()`."""
+        segments and the options it compiles with. Everything else is in `data()`."""
         structure = None if self.dispersions is None else self.dispersions.structure
         return (self.paths, structure, self.n_samples, self.criteria, self.chance_weight,
-                self.max_failure_probability, self.segments) + integrate.compile_forms()
+                self.max_failure_probability, self.segments, self.options.resolved())
 
     def data(self):
         """The problem's numbers, the arguments of its compiled programs: the bounds, the
@@ -232,54 +234,41 @@ def _design(scenario, paths, x):
 def _value(spec, base, u, data):
     """Problem.value as a function of its spec (static), its base scenario and its numbers
     (`Problem.data`)."""
-    paths, structure, n_samples, criteria, chance_weight, max_failure, segments = spec[:7]
+    paths, structure, n_samples, criteria, chance_weight, max_failure, segments, options = spec
     x = data["lo"] + (data["hi"] - data["lo"]) * jax.nn.sigmoid(u)
     objective = Objective(*data["objective"])
     if structure is None:
-        m = metrics_of_running(run_to_end(_design(base, paths, x), jax.random.key(0), segments=segments))
+        m = metrics_of_running(run_to_end(_design(base, paths, x), jax.random.key(0), segments=segments,
+                                          options=options))
         return loss(m, objective, data["carrier_altitude_m"]), {"x": x, "metrics": m}
-    # fixed dispersed draws (common random numbers) and each sample's gust key
-    keys = jax.vmap(lambda i: sample_key(data["seed"], i))(jnp.arange(n_samples))
-    values = jax.vmap(lambda k: sample_numbers(structure, data["numbers"], k, u.dtype))(keys)
+    # fixed dispersed draws (common random numbers) and each sample's gust key, as the Monte Carlo's
+    keys, values = jax.vmap(lambda i: draw_sample(structure, data["numbers"], data["seed"], i, u.dtype))(
+        jnp.arange(n_samples))
     centres = data["centres"]
 
     def one(vals, key):
-        s = _design(base, paths, x)
-        for p, v in vals.items():
-            if p in paths:                 # a dispersed design variable scatters about the design
-                j = paths.index(p)
-                v = x[j] + (v - centres[p])
-            s = set_path(s, p, v)
-        m = metrics_of_running(run_to_end(s, jax.random.fold_in(key, TURBULENCE_SALT), segments=segments,
-                                          axis_name="samples"))
+        # a dispersed design variable scatters about the design
+        vals = {p: (x[paths.index(p)] + (v - centres[p]) if p in paths else v) for p, v in vals.items()}
+        s = Dispersions({}).apply(_design(base, paths, x), vals)
+        m = run_sample(s, Dispersions({}), {}, key, BATCH_AXIS, options, segments)
         return loss(m, objective, s.carrier.altitude_m), criteria.margin(m), m
-    losses, margins, ms = jax.vmap(one, axis_name="samples")(values, keys)
+    losses, margins, ms = jax.vmap(one, axis_name=BATCH_AXIS)(values, keys)
     p_fail = jnp.mean(jax.nn.sigmoid(-margins / 0.05))
     over = ramp(p_fail - max_failure, 0.01)
     total = jnp.mean(losses) + chance_weight * over
     return total, {"x": x, "p_fail_smooth": p_fail, "mean_loss": jnp.mean(losses)}
 
 
-# Compiled programs, per (spec, what, base scenario), the last _KEEP of them. The problem's
-# numbers (`Problem.data`) are arguments, so another start point, other bounds, another
-# objective or other dispersion numbers reuse a program. The base scenario's numbers are
-# constants of the program: as arguments (measured, default flight, float32, jacfwd of the
-# nominal loss, 2-core CPU) the program compiled 15 % slower and ran 10-20 % slower, since XLA
-# no longer folds what follows from them. The fields that every evaluation overwrites (the
-# design variables, the dispersed fields) are set to 0 in the program's copy, so a scenario
-# that differs only there (another start point) reuses it. A scenario is told apart by
-# equality where it hashes (floats only), else by identity (a fitted wake's arrays); the
-# entry keeps it alive.
-_PROGRAMS = collections.OrderedDict()
-_KEEP = 16
-
-
-def _scenario_key(scenario):
-    try:
-        hash(scenario)
-        return scenario
-    except TypeError:
-        return ("id", id(scenario))
+# Compiled programs, per (spec, what, base scenario) (`sim.programs`). The problem's numbers
+# (`Problem.data`) are arguments, so another start point, other bounds, another objective or
+# other dispersion numbers reuse a program. The base scenario's numbers are constants of the
+# program: as arguments (measured, default flight, float32, jacfwd of the nominal loss, 2-core
+# CPU) the program compiled 15 % slower and ran 10-20 % slower, since XLA no longer folds what
+# follows from them. So the scenario is part of the key by value (`value_key`: a fitted wake's
+# arrays by content), after the fields that every evaluation overwrites (the design variables,
+# the dispersed fields) are set to 0 in the program's copy: a scenario that differs only there
+# (another start point) reuses it.
+_PROGRAMS = ProgramCache("optimiser", size=16)
 
 
 def _overwritten_to_zero(spec, scenario):
@@ -291,10 +280,8 @@ def _overwritten_to_zero(spec, scenario):
 
 def _program(spec, what, scenario):
     scenario = _overwritten_to_zero(spec, scenario)
-    key = (spec, what, _scenario_key(scenario))
-    if key in _PROGRAMS:
-        _PROGRAMS.move_to_end(key)
-    else:
+
+    def build():
         f = lambda u, data: _value(spec, scenario, u, data)
         if what == "forward":
             # one pass: jacfwd with the value carried as auxiliary output
@@ -304,23 +291,22 @@ def _program(spec, what, scenario):
                     return val, (val, aux)
                 g, (val, aux) = jax.jacfwd(with_value, has_aux=True)(u)
                 return (val, aux), g
-            _PROGRAMS[key] = jax.jit(vg_once)
-        elif what == "reverse":
-            _PROGRAMS[key] = jax.jit(jax.value_and_grad(f, has_aux=True))
-        else:                                # "lbfgs": optax's L-BFGS update with its line search
-            import optax
-            # backtracking on values only: the zoom search would differentiate the value
-            # function in reverse mode inside its loop
-            opt = optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=12))
+            return jax.jit(vg_once)
+        if what == "reverse":
+            return jax.jit(jax.value_and_grad(f, has_aux=True))
+        # "lbfgs": optax's L-BFGS update with its line search
+        import optax
+        # backtracking on values only: the zoom search would differentiate the value
+        # function in reverse mode inside its loop
+        opt = optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=12))
 
-            def lbfgs_update(g, state, u, val, data):
-                updates, state = opt.update(g, state, u, value=val, grad=g,
-                                            value_fn=lambda uu: f(uu, data)[0])
-                return optax.apply_updates(u, updates), state
-            _PROGRAMS[key] = (opt, jax.jit(lbfgs_update))
-        while len(_PROGRAMS) > _KEEP:       # the programs close over their scenario: it stays alive
-            _PROGRAMS.popitem(last=False)
-    return _PROGRAMS[key]
+        def lbfgs_update(g, state, u, val, data):
+            updates, state = opt.update(g, state, u, value=val, grad=g,
+                                        value_fn=lambda uu: f(uu, data)[0])
+            return optax.apply_updates(u, updates), state
+        return opt, jax.jit(lbfgs_update)
+    # the programs close over their scenario: it stays alive while its entry does
+    return _PROGRAMS.get((spec, what, jnp.dtype(jnp.result_type(float)).name, value_key(scenario)), build)
 
 
 def _value_and_grad(problem, mode):
@@ -342,7 +328,7 @@ class Optimum:
 
 def optimise(scenario, variables, objective=None, dispersions=None, n_samples=256, steps=60, seed=0,
              method="lbfgs", learning_rate=0.3, mode="auto", grad_tol=1e-3, step_tol=1e-3,
-             progress=True) -> Optimum:
+             progress=True, options=None) -> Optimum:
     """Minimise the loss over the design variables {path: (lo, hi)}; see the module docstring.
 
     method: "lbfgs" (optax.lbfgs, backtracking line search; the default: it follows the
@@ -353,7 +339,8 @@ def optimise(scenario, variables, objective=None, dispersions=None, n_samples=25
     by more than step_tol of its range; `converged` says whether that happened in `steps`.
     The defaults (0.001 of the range for both): along the window's valley only the altitude
     term is left, whose slope is about 0.002 per range, so a looser gradient tolerance stops
-    the run anywhere in the valley."""
+    the run anywhere in the valley.
+    options: an `Options` for the compiled programs (None: the default)."""
     import optax
     objective = Objective() if objective is None else objective
     objective.check()
@@ -375,7 +362,8 @@ def optimise(scenario, variables, objective=None, dispersions=None, n_samples=25
     bounds = tuple(bounds_by_path[p] for p in paths)
     mode = ("forward" if len(paths) <= 4 else "reverse") if mode == "auto" else mode
     problem = Problem(scenario, paths, bounds, objective, dispersions, n_samples, seed,
-                      segments=None if mode == "forward" else _segments(scenario))
+                      segments=None if mode == "forward" else _segments(scenario),
+                      options=options_or_default(options))
     vg = _value_and_grad(problem, mode)
     dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
     x0 = np.array([float(get_path(scenario, p)) for p in paths])
@@ -446,11 +434,6 @@ def projected_gradient_norm(g_u, u, bounds):
 
 
 def _segments(scenario):
-    """Checkpointed segments for reverse mode: about sqrt(steps), dividing the step count."""
-    from ..sim.trajectory import _grid
+    """Checkpointed segments for reverse mode: the divisor of the step count nearest its square root."""
     n, k = _grid(scenario.sim)
-    total = n * k
-    s = int(math.isqrt(total))
-    while total % s:
-        s -= 1
-    return s
+    return sqrt_segments(n * k)

@@ -1,25 +1,37 @@
 """Quaternion and frame helpers (scalar-first unit quaternions, body-to-carrier rotation), and
 the small-vector assembly (`stack`, `cross`) the equations of motion use."""
-import os
+import contextlib
+import contextvars
 
 import jax.numpy as jnp
 
-# How a small vector is put together from its components (AIRLAUNCH_VECTOR_FORM, read once):
-# "stack" (jnp.stack, a concatenation in XLA) or "sum" (each component times a one-hot
-# constant, added: elementwise arithmetic that XLA can fuse with its neighbours, where a
-# concatenation ends a GPU kernel). Each assembled vector is exactly the stacked one in a
-# finite run (x * 1 = x, x * 0 = 0 and x + 0 = x; an infinite component would turn its zeros
-# to NaN, in a run already marked non-finite), but XLA fuses the neighbours differently, so a
-# whole flight agrees to rounding: 3e-13 in float64 on the default flight, identical in float32
-# on the CPU (tests hold it to 1e-9). `stack` reads it when a function is traced.
-VECTOR_FORM = os.environ.get("AIRLAUNCH_VECTOR_FORM", "stack")
-if VECTOR_FORM not in ("stack", "sum"):
-    raise ValueError(f"AIRLAUNCH_VECTOR_FORM = {VECTOR_FORM!r}: allowed 'stack' or 'sum'")
+# How a small vector is put together from its components (`Options.vector_form`): "stack"
+# (jnp.stack, a concatenation in XLA) or "sum" (each component times a one-hot constant,
+# added: elementwise arithmetic that XLA can fuse with its neighbours, where a concatenation
+# ends a GPU kernel). Each assembled vector is exactly the stacked one in a finite run (x * 1 = x,
+# x * 0 = 0 and x + 0 = x; an infinite component would turn its zeros to NaN, in a run already
+# marked non-finite), but XLA fuses the neighbours differently, so a whole flight agrees to
+# rounding (tests hold it to 1e-9). The form is set only by `vector_form`, which the step
+# enters while it traces the equations of motion with the options its program was built with
+# (`sim.integrate.step`); outside it, "stack".
+_FORM = contextvars.ContextVar("airlaunch_vector_form", default="stack")
+
+
+@contextlib.contextmanager
+def vector_form(form):
+    """Trace the enclosed code with small vectors assembled in `form` ("stack" or "sum")."""
+    if form not in ("stack", "sum"):
+        raise ValueError(f"vector form {form!r}: allowed 'stack' or 'sum'")
+    token = _FORM.set(form)
+    try:
+        yield
+    finally:
+        _FORM.reset(token)
 
 
 def stack(parts, axis=-1):
-    """jnp.stack(parts, axis) in the form VECTOR_FORM names (the same values)."""
-    if VECTOR_FORM == "stack":
+    """jnp.stack(parts, axis) in the form `vector_form` set (the same values)."""
+    if _FORM.get() == "stack":
         return jnp.stack(parts, axis=axis)
     parts = jnp.broadcast_arrays(*parts)
     n, nd = len(parts), parts[0].ndim + 1

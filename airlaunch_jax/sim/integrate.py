@@ -9,7 +9,6 @@ inside the step where a signal changes sign, so they vary continuously with the 
 (differentiable almost everywhere).
 """
 import dataclasses
-import os
 from dataclasses import dataclass
 
 import jax
@@ -21,6 +20,7 @@ from ..physics import rotation
 from ..physics.rotation import quat_normalize
 from .dynamics import derivatives, riser_tension, vehicle_frame
 from .observe import Observables, observe
+from .options import options_or_default
 from .state import BodyState, State
 
 
@@ -68,50 +68,6 @@ _RK4_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 _RK4_C = (0.0, 0.5, 0.5, 1.0)
 
 
-# How the four stages are compiled: "loop" (one traced evaluation in `lax.fori_loop`, the
-# smallest program and the fastest compile; the default, the form measured on CPU and GPU),
-# "unrolled" (four evaluations in line: the compiler may fuse across the stages, and the
-# loop's carry copies go; a CPU batch steps 1.4x faster) or "auto": unrolled where the default
-# backend is not the CPU (not yet timed on a GPU). Read once, from the environment
-# (AIRLAUNCH_STAGES); `step(..., unroll_stages=)` overrides it. The results agree to rounding.
-STAGES = os.environ.get("AIRLAUNCH_STAGES", "loop")
-if STAGES not in ("auto", "loop", "unrolled"):
-    raise ValueError(f"AIRLAUNCH_STAGES = {STAGES!r}: allowed 'auto', 'loop' or 'unrolled'")
-
-
-# Steps written in line per iteration of the step loop (`lax.scan(unroll=)`); 1 by default.
-_STEP_UNROLL = os.environ.get("AIRLAUNCH_STEP_UNROLL", "1")
-if not _STEP_UNROLL.isdigit() or int(_STEP_UNROLL) < 1:
-    raise ValueError(f"AIRLAUNCH_STEP_UNROLL = {_STEP_UNROLL!r}: allowed an integer of 1 or more")
-STEP_UNROLL = int(_STEP_UNROLL)
-
-
-# How a step skips the contact it cannot need (`contact.contact_gate`): "groups" (the default:
-# one `lax.cond` per step around the stages, and inside it one per contact group and stage,
-# nine a step with contact), "step" (the step's `lax.cond` alone; inside it every group is
-# evaluated) or "none" (no branch: every group at every step). The gated parts are exactly
-# zero, so all three give the same flight; they differ in work skipped against branches
-# taken, and a GPU's runtime reads each branch's predicate back to the host. Read once, from
-# the environment (AIRLAUNCH_CONTACT_BRANCHES), when a step is traced.
-CONTACT_BRANCHES = os.environ.get("AIRLAUNCH_CONTACT_BRANCHES", "groups")
-if CONTACT_BRANCHES not in ("groups", "step", "none"):
-    raise ValueError(f"AIRLAUNCH_CONTACT_BRANCHES = {CONTACT_BRANCHES!r}: allowed 'groups', 'step' or 'none'")
-
-
-def compile_forms():
-    """The compile options a traced step reads from this module and `rotation` (stage form,
-    contact branches, vector form): part of the key of every program cached across calls."""
-    return STAGES, CONTACT_BRANCHES, rotation.VECTOR_FORM
-
-
-def _unrolled(unroll_stages):
-    if unroll_stages is not None:
-        return bool(unroll_stages)
-    if STAGES == "auto":
-        return jax.default_backend() != "cpu"
-    return STAGES == "unrolled"
-
-
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class StepInfo:
@@ -120,8 +76,7 @@ class StepInfo:
     gate: Gate                 # contact groups evaluated in this step
 
 
-def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contact_gate=None,
-         unroll_stages=None):
+def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contact_gate=None, options=None):
     """One RK4 step of the equations of motion from t to t + dt: (new state, `StepInfo`).
 
     `gusts` = (gust at t, gust at t + dt) in carrier axes, or None for calm air, linearly
@@ -137,8 +92,11 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contac
     The four stages run as a loop over one traced evaluation of the equations of motion
     (`lax.fori_loop` over the tableau), so the step's program holds the model once, not
     four times (twice in all: with and without contact); the tension comes from the first
-    stage. `unroll_stages` (a Python bool; None: `STAGES`) writes the four in line instead.
+    stage. `options` (an `Options`; None: the default) says how the step is compiled: the
+    stages in line or in a loop ("auto" is the loop here; a program builder resolves it), how
+    contact is skipped, and how small vectors are assembled.
     Under `jax.vmap` without `axis_name` both branches run for every member."""
+    opts = options_or_default(options)
     if gusts is None:
         z = jnp.zeros(3, dtype=state.vehicle.position_m.dtype)
         gusts = (z, z)
@@ -168,25 +126,26 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contac
         z = _exact_zero(state.vehicle.position_m[0], g0.dtype)
         zeros = jax.tree_util.tree_map(lambda s_: jnp.zeros_like(s_) + z.astype(s_.dtype), state)
         incr, _, tension = jax.lax.fori_loop(0, 4, stage, (zeros, zeros, z.astype(g0.dtype)),
-                                             unroll=_unrolled(unroll_stages))
+                                             unroll=opts.unrolled())
         return incr, tension
     # a step clear of the hold traces no contact at all; inside, each group has its own branch
-    # (CONTACT_BRANCHES = "groups"), or all groups run ("step"), or nothing branches ("none")
-    if all(isinstance(g, bool) for g in gate):
-        incr, tension = stages(gate)
-    elif CONTACT_BRANCHES == "none":
-        incr, tension = stages(Gate(True, True))
-    else:
-        inside = gate if CONTACT_BRANCHES == "groups" else Gate(True, True)
-        incr, tension = jax.lax.cond(gate.cradle | gate.skin, lambda: stages(inside),
-                                     lambda: stages(Gate(False, False)))
+    # (contact_branches "groups"), or all groups run ("step"), or nothing branches ("none")
+    with rotation.vector_form(opts.vector_form):
+        if all(isinstance(g, bool) for g in gate):
+            incr, tension = stages(gate)
+        elif opts.contact_branches == "none":
+            incr, tension = stages(Gate(True, True))
+        else:
+            inside = gate if opts.contact_branches == "groups" else Gate(True, True)
+            incr, tension = jax.lax.cond(gate.cradle | gate.skin, lambda: stages(inside),
+                                         lambda: stages(Gate(False, False)))
     new = jax.tree_util.tree_map(lambda s_, d: s_ + dt * d, state, incr)
     return _renormalise(new), StepInfo(tension, Gate(*(jnp.asarray(g) for g in gate)))
 
 
-def rk4_step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, unroll_stages=None):
+def rk4_step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, options=None):
     """The new state of `step` alone."""
-    return step(state, t, dt, initial_pos, scenario, gusts, axis_name, unroll_stages=unroll_stages)[0]
+    return step(state, t, dt, initial_pos, scenario, gusts, axis_name, options=options)[0]
 
 
 def _renormalise(state):
@@ -271,7 +230,7 @@ def update_running(r: Running, obs: Observables, t, state) -> Running:
 
 
 def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, remat=False, save=True,
-              axis_name=None, unroll_stages=None):
+              axis_name=None, options=None):
     """Run n_samples * steps_per_sample RK4 steps; return the final running reductions, the
     saved (state, observables, unwrapped pitch, tension) samples at t = dt * k * i, i >= 1,
     and the same at t = 0 (both None with save=False: metrics only).
@@ -281,10 +240,11 @@ def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, rem
     sample's scan (`jax.checkpoint`), so reverse mode recomputes its steps instead of storing
     them (n_samples ~ sqrt(steps) makes its memory grow as the square root of the steps).
     axis_name: the name of an enclosing `vmap` axis, for batch-wide contact gates (`step`).
-    unroll_stages: as in `step`.
+    options: as in `step` (and `Options.step_unroll` for the step loop).
 
     The equations of motion are traced once (inside `step`); the saved tension comes from the
     riser alone (`riser_tension`)."""
+    opts = options_or_default(options)
     initial_pos = state0.vehicle.position_m
     obs0 = observe(state0, initial_pos, scenario)
     run0 = start_running(obs0)
@@ -299,13 +259,13 @@ def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, rem
     def one_step(carry, g1):
         state, run, _, i, g0 = carry
         t = i * dt
-        state = rk4_step(state, t, dt, initial_pos, scenario, (g0, g1), axis_name, unroll_stages)
+        state = rk4_step(state, t, dt, initial_pos, scenario, (g0, g1), axis_name, opts)
         obs = observe(state, initial_pos, scenario)
         run = update_running(run, obs, (i + 1) * dt, state)
         return (state, run, obs, i + 1, g1), None
 
     def one_sample(carry, g):
-        carry, _ = jax.lax.scan(one_step, carry, g, length=steps_per_sample, unroll=STEP_UNROLL)
+        carry, _ = jax.lax.scan(one_step, carry, g, length=steps_per_sample, unroll=opts.step_unroll)
         if not save:
             return carry, None
         state, run, obs, i, g_last = carry   # obs: already computed for this state by the last step

@@ -27,6 +27,7 @@ class Metrics:
 NAMES = ("exit_time_s", "max_pitch_deg", "max_pitch_rate_dps", "ignition_time_s",
          "ignition_pitch_deg", "ignition_pitch_rate_dps", "ignition_altitude_m",
          "ignition_separation_m", "min_ceiling_clearance_m")
+FLAGS = ("ignition_found", "finite")   # the boolean fields of `Metrics`, in order
 
 
 def metrics(trajectory) -> Metrics:
@@ -53,3 +54,12 @@ def metrics_of_running(r) -> Metrics:
         ignition_found=found & ok,
         finite=ok,
     )
+
+
+_UNITS = (("_dps", "deg/s"), ("_deg", "deg"), ("_s", "s"), ("_m", "m"))
+
+
+def unit_of(name):
+    """The unit of a metric (or any quantity) named by the suffix convention: "deg/s" for
+    names ending "_dps", "deg" for "_deg", "s" for "_s", "m" for "_m", else ""."""
+    return next((u for suffix, u in _UNITS if name.endswith(suffix)), "")

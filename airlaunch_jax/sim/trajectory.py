@@ -12,6 +12,7 @@ from ..physics.rotation import unrotate
 from ..model.scenario import ChuteModel
 from ..model.validation import validate
 from .integrate import Running, integrate
+from .options import options_or_default
 from .state import initial_state
 
 
@@ -75,7 +76,7 @@ def sqrt_segments(total):
     return min(divisors, key=lambda d: (abs(d - total ** 0.5), d))
 
 
-def run_to_end(scenario, key, segments=None, axis_name=None, unroll_stages=None):
+def run_to_end(scenario, key, segments=None, axis_name=None, options=None):
     """The running reductions of one extraction, no saved samples (the Monte Carlo path).
 
     segments: None runs one scan; an integer s (dividing the step count) runs s checkpointed
@@ -83,8 +84,8 @@ def run_to_end(scenario, key, segments=None, axis_name=None, unroll_stages=None)
     instead of every step; "sqrt" takes the divisor nearest the square root of the step count
     (least memory: it then grows as the square root of the steps). The result is the same.
     axis_name: the name of the `vmap` axis this runs under, if any, for batch-wide contact
-    gates (`sim.integrate.step`). unroll_stages: as in `sim.integrate.step` (None: its
-    default for the backend)."""
+    gates (`sim.integrate.step`). options: an `Options` as in `sim.integrate.step` (None:
+    the default)."""
     n, k = _grid(scenario.sim)
     dt = scenario.sim.dt_s
     scenario = for_flight(scenario)
@@ -96,18 +97,17 @@ def run_to_end(scenario, key, segments=None, axis_name=None, unroll_stages=None)
     if total % outer:
         raise ValueError(f"segments = {segments}: must divide the {total} steps")
     run, _, _ = integrate(state0, scenario, outer, total // outer, dt, gust_table(scenario, key, total),
-                          remat=segments is not None, save=False, axis_name=axis_name,
-                          unroll_stages=unroll_stages)
+                          remat=segments is not None, save=False, axis_name=axis_name, options=options)
     return run
 
 
-def _simulate(scenario, key, axis_name=None, calm=False):
+def _simulate(scenario, key, axis_name=None, calm=False, options=None):
     n, k = _grid(scenario.sim)
     dt = scenario.sim.dt_s
     scenario = for_flight(scenario)
     state0 = initial_state(scenario)
     gusts = None if calm else gust_table(scenario, key, n * k)   # calm: the table is exactly zero
-    run, samples, first = integrate(state0, scenario, n, k, dt, gusts, axis_name=axis_name)
+    run, samples, first = integrate(state0, scenario, n, k, dt, gusts, axis_name=axis_name, options=options)
     return trajectory_of(run, samples, first, scenario, k * dt)
 
 
@@ -132,7 +132,8 @@ def trajectory_of(run, samples, first, scenario, interval_s):
         running=run, finite=run.finite)
 
 
-_simulate_jit = jax.jit(_simulate, static_argnums=(2, 3))
+# jax's own cache, keyed on (axis_name, calm, options) and the scenario's structure
+_simulate_jit = jax.jit(_simulate, static_argnums=(2, 3, 4))
 
 
 def _calm(scenario):
@@ -147,7 +148,7 @@ def _calm(scenario):
         return False
 
 
-def simulate(scenario, key=None, axis_name=None) -> "Trajectory":
+def simulate(scenario, key=None, axis_name=None, options=None) -> "Trajectory":
     """Simulate one extraction. Concrete fields are validated first (errors name the field,
     its value and the allowed range); traced fields (under jit, vmap, grad) pass through.
 
@@ -156,6 +157,9 @@ def simulate(scenario, key=None, axis_name=None) -> "Trajectory":
 
     axis_name: under `jax.vmap(..., axis_name=name)`, that name: each step then decides for
     the whole batch whether contact needs evaluating, and a batch that has left the hold skips
-    it (without it a vmapped step evaluates both branches). The results are the same."""
+    it (without it a vmapped step evaluates both branches). The results are the same.
+
+    options: an `Options` (how the program is compiled; None: the default)."""
     validate(scenario)
-    return _simulate_jit(scenario, default_key() if key is None else key, axis_name, _calm(scenario))
+    opts = options_or_default(options)
+    return _simulate_jit(scenario, default_key() if key is None else key, axis_name, _calm(scenario), opts)
