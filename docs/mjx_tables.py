@@ -30,13 +30,13 @@ jax.config.update("jax_enable_x64", True)
 import airlaunch_jax as aj  # noqa: E402
 from airlaunch_jax.crosscheck import tolerances as crosscheck  # noqa: E402
 from airlaunch_jax.crosscheck.mjx import batched_mjx_metrics, mjx_simulate, mjx_versions  # noqa: E402
-from airlaunch_jax.sim.metrics import NAMES  # noqa: E402
+from airlaunch_jax.sim.metrics import FLAGS, NAMES  # noqa: E402
 from airlaunch_jax.studies.paper import STUDIES  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DOC = os.path.join(HERE, "mjx.md")
 CSV = os.path.join(HERE, "..", "results", "mjx_crosscheck.csv")
-ALL = NAMES + crosscheck.FLAGS
+ALL = NAMES + FLAGS
 
 
 def _row(cells):

@@ -13,15 +13,12 @@ import os
 import numpy as np
 
 import airlaunch_jax as aj
-from airlaunch_jax.sim.metrics import NAMES
+from airlaunch_jax.sim.metrics import NAMES, unit_of
 from airlaunch_jax.studies.paper import STUDIES
 from airlaunch_jax.wake.fit import shipped_wake
 
-_UNITS = (("_dps", "deg/s"), ("_deg", "deg"), ("_s", "s"), ("_m", "m"))
 
 
-def _unit(name):
-    return next((u for s, u in _UNITS if name.endswith(s)), "")
 
 
 def with_wake(scenario, wake):
@@ -51,7 +48,7 @@ def table(analytic, cfd):
         mc = cfd[(study, case)][0]
         for name in NAMES:
             a, c = ma[name], mc[name]
-            lines.append(f"| {study} | {case} | {name} | {_unit(name)} | {a:.4g} | {c:.4g} | {c - a:+.3g} |")
+            lines.append(f"| {study} | {case} | {name} | {unit_of(name)} | {a:.4g} | {c:.4g} | {c - a:+.3g} |")
     return "\n".join(lines) + "\n"
 
 

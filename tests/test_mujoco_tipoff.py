@@ -24,6 +24,7 @@ import airlaunch_jax as aj  # noqa: E402
 from airlaunch_jax.physics.atmosphere import G0_MPS2  # noqa: E402
 from airlaunch_jax.crosscheck.mjcf import to_mjcf  # noqa: E402
 from airlaunch_jax.crosscheck.tipoff import mujoco_tipoff  # noqa: E402
+from airlaunch_jax.crosscheck.tolerances import within  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -186,8 +187,7 @@ def _misfits(project, mj):
     bad = {}
     for name, (kind, tol) in TOLERANCES.items():
         a, b = project[name], mj[name]
-        allowed = tol * abs(b) if kind == "rel" else tol
-        if not (math.isfinite(a) and math.isfinite(b) and abs(a - b) <= allowed):
+        if not within(kind, tol, a, b):        # "rel": relative to the simulator, as in the MJX check
             bad[name] = (a, b, f"{kind} {tol:g}")
     return bad
 

@@ -10,7 +10,28 @@ differences may do (docs/mjx.md, section "Tolerances"). Needs no MuJoCo.
 """
 import math
 
-# metric -> (kind, tolerance, reason). "abs": |mjx - sim| <= tol; "rel": <= tol * |sim|.
+from ..sim.metrics import FLAGS
+
+
+def allowed(kind, tol, sim_value):
+    """The allowed |other - simulator| of a tolerance: `tol` for "abs", `tol * |simulator|` for
+    "rel". One meaning everywhere: a relative tolerance is relative to the simulator, the
+    quantity under test, whatever the other engine is."""
+    if kind not in ("abs", "rel"):
+        raise ValueError(f"tolerance kind {kind!r}: allowed 'abs' or 'rel'")
+    return tol * abs(sim_value) if kind == "rel" else tol
+
+
+def within(kind, tol, sim_value, other, nan_matches=False):
+    """True where `other` lies within the tolerance of `sim_value` (both finite; or both NaN
+    where `nan_matches`, as for a metric neither engine reached)."""
+    if nan_matches and math.isnan(sim_value) and math.isnan(other):
+        return True
+    return math.isfinite(sim_value) and math.isfinite(other) and abs(other - sim_value) <= allowed(kind, tol,
+                                                                                                     sim_value)
+
+
+# metric -> (kind, tolerance, reason). "abs": |mjx - sim| <= tol; "rel": <= tol * |sim| (`allowed`).
 TOLERANCES = {
     "exit_time_s": ("rel", 0.01,
                     "the roll-out is a closed form both reproduce; the gravity-only tip-off against "
@@ -42,9 +63,6 @@ TOLERANCES = {
                                 "pitch there, and the rigid sill gives 2-4 cm more clearance (the "
                                 "gravity-only comparison); 5 cm"),
 }
-FLAGS = ("ignition_found", "finite")
-
-
 def _val(metrics, name):
     v = getattr(metrics, name) if not isinstance(metrics, dict) else metrics[name]
     return float(v)
@@ -56,9 +74,7 @@ def compare(sim, mjx):
     rows = []
     for name, (kind, tol, _) in TOLERANCES.items():
         a, b = _val(sim, name), _val(mjx, name)
-        allowed = tol * abs(a) if kind == "rel" else tol
-        ok = (math.isnan(a) and math.isnan(b)) or (math.isfinite(a) and math.isfinite(b) and abs(b - a) <= allowed)
-        rows.append((name, a, b, b - a, allowed, ok))
+        rows.append((name, a, b, b - a, allowed(kind, tol, a), within(kind, tol, a, b, nan_matches=True)))
     for name in FLAGS:
         a, b = bool(_val(sim, name)), bool(_val(mjx, name))
         rows.append((name, a, b, None, None, a == b))

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..model.dispersions import (Dispersions, Fixed, Normal, TruncatedNormal, Uniform, _field_meta,
                                  get_path, set_path)
-from ..montecarlo.criteria import SuccessCriteria
+from ..montecarlo.criteria import IGNITION_WINDOW_DEG, SuccessCriteria
 from ..montecarlo.program import BATCH_AXIS, draw_sample, run_sample
 from ..sim.metrics import metrics_of_running
 from ..sim.options import DEFAULT, Options, options_or_default
@@ -43,8 +43,9 @@ class OptimiseError(ScenarioError):
 @dataclass(frozen=True)
 class Objective:
     """The loss of one run (lower is better); each weight and target with its reason."""
-    target_pitch_deg: float = 82.5      # the window's centre (paper: ignition at 75-90 deg)
-    pitch_scale_deg: float = 7.5        # half the window: the pitch term is 1 at its edges
+    target_pitch_deg: float = sum(IGNITION_WINDOW_DEG) / 2      # the window's centre, 82.5 deg
+    pitch_scale_deg: float = (IGNITION_WINDOW_DEG[1] - IGNITION_WINDOW_DEG[0]) / 2   # half the
+                                        # window, 7.5 deg: the pitch term is 1 at its edges
     min_clearance_m: float = 0.1        # [est] as SuccessCriteria: a margin to the ceiling
     clearance_scale_m: float = 0.1      # [est] the penalty is ((margin - c) / scale)^2 below it
     clearance_weight: float = 10.0      # [est] a strike weighs like ten window half-widths

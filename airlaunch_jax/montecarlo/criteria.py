@@ -76,3 +76,9 @@ class SuccessCriteria:
         for t in terms[1:]:
             out = smooth_min(out, t, 0.05)
         return out
+
+
+# The paper's ignition window (75-90 deg pitch, rate near zero: the source paper, section 3.2),
+# from the criteria's defaults: the one place it is written; figures, studies and the
+# optimiser's objective read it here.
+IGNITION_WINDOW_DEG = (SuccessCriteria.pitch_min_deg, SuccessCriteria.pitch_max_deg)

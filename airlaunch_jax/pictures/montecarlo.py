@@ -16,17 +16,16 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse, Patch
 
+from ..montecarlo.criteria import IGNITION_WINDOW_DEG
 from ..montecarlo.intervals import convergence_points, wilson_interval
+from ..sim.metrics import NAMES
 
-IGNITION_WINDOW_DEG = (75.0, 90.0)   # same window as plotting.IGNITION_WINDOW_DEG
 DPI = 120                            # same as plotting.DPI
 SIGMAS = (1.0, 2.0, 3.0)             # dispersion ellipses drawn on the ignition-position plot
 
 FILENAMES = ("mc_histograms.png", "mc_pitch_vs_clearance.png", "mc_ignition_position.png",
              "mc_convergence.png")
-METRIC_NAMES = ("exit_time_s", "max_pitch_deg", "max_pitch_rate_dps", "ignition_time_s",
-                "ignition_pitch_deg", "ignition_pitch_rate_dps", "ignition_altitude_m",
-                "ignition_separation_m", "min_ceiling_clearance_m")
+METRIC_NAMES = NAMES
 
 SUCCESS_COLOR = "tab:blue"
 FAILURE_COLOR = "tab:red"

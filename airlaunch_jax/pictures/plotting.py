@@ -15,9 +15,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from ..model.scenario import Hold, Vehicle
+from ..montecarlo.criteria import IGNITION_WINDOW_DEG
 from ..sim.metrics import metrics as _metrics
 
-IGNITION_WINDOW_DEG = (75.0, 90.0)   # paper: ignition at 75-90 deg pitch, rate near zero
 CLEARANCE_YLIM_M = (-0.5, 5.0)       # the gap grows without bound once the vehicle is out
 DPI = 120
 
@@ -85,7 +85,7 @@ def _summary_line(label, m):
             f"min clearance {_scalar(m.min_ceiling_clearance_m):.2f} m")
 
 
-def plot_study(title, labelled_trajectories, path):
+def plot_study(title, labelled_trajectories, path, return_figure=False):
     """One figure comparing the cases of a study, like the source paper's Figs. 7-18.
 
     title: figure title. labelled_trajectories: sequence of (label, Trajectory).
@@ -93,6 +93,7 @@ def plot_study(title, labelled_trajectories, path):
     and each case's ignition point), pitch rate (deg/s), pallet distance (m),
     vehicle-carrier distance (m) and ceiling clearance (m, clipped; dashed line = strike)
     against time (s). The sixth panel holds the legend and each case's key metrics.
+    Returns the path; with return_figure=True, the `Figure` written there instead.
     """
     cases = list(labelled_trajectories)
     fig = Figure(figsize=(12.5, 11.5), layout="constrained")
@@ -126,7 +127,7 @@ def plot_study(title, labelled_trajectories, path):
              fontsize=7, family="monospace")
     fig.suptitle(title, fontsize=13)
     _save(fig, path)
-    return path
+    return fig if return_figure else path
 
 
 def _body_axis_ends(traj, vehicle):
@@ -171,7 +172,7 @@ def _side_view(ax, traj, hold, vehicle, snapshot_every_s, t_max_s, norm, cmap):
     ax.grid(True, alpha=0.3)
 
 
-def plot_trajectory(traj, scenario, path):
+def plot_trajectory(traj, scenario, path, return_figure=False):
     """One run in detail: the study panels plus riser tension, and two side views.
 
     traj: a Trajectory. scenario: the Scenario it came from (for the hold outline and the
@@ -179,6 +180,7 @@ def plot_trajectory(traj, scenario, path):
     Side views are in carrier axes (origin on the sill, x forward along the floor, z up
     from it); the body axis is drawn every 0.5 s near the hold and every 1 s overall,
     coloured by time, with a dot at the nozzle end.
+    Returns the path; with return_figure=True, the `Figure` written there instead.
     """
     hold = scenario.hold if scenario is not None else Hold()
     vehicle = scenario.vehicle if scenario is not None else Vehicle()
@@ -218,7 +220,7 @@ def plot_trajectory(traj, scenario, path):
         title = "extraction run went NON-FINITE (all samples NaN)"
     fig.suptitle(title, fontsize=10)
     _save(fig, path)
-    return path
+    return fig if return_figure else path
 
 
 def _colormap(name):

@@ -16,11 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..model.scenario import default_scenario
-from ..sim.metrics import NAMES, metrics
+from ..montecarlo.criteria import IGNITION_WINDOW_DEG
+from ..sim.metrics import FLAGS, NAMES, metrics, unit_of
 from ..sim.trajectory import simulate
 from ..model.validation import validate
 
-IGNITION_WINDOW_DEG = (75.0, 90.0)   # paper: ignition at 75-90 deg pitch, rate near zero
 
 # case labels; `evaluate_trends` looks cases up by these
 PITCH_3, PITCH_5, PITCH_8 = "pitch 3 deg", "pitch 5 deg", "pitch 8 deg"
@@ -28,8 +28,7 @@ WITH_CHUTE, WITHOUT_CHUTE = "with parachute", "without parachute"
 CA_2, CA_3, CA_4 = "CA 2 m^2", "CA 3 m^2", "CA 4 m^2"
 BASELINE_STUDY, BASELINE_CASE = "baseline", "default scenario"
 
-FLAG_NAMES = ("ignition_found", "finite")
-CSV_COLUMNS = ("study", "case", "carrier_pitch_deg", "chute_drag_area_m2") + NAMES + FLAG_NAMES
+CSV_COLUMNS = ("study", "case", "carrier_pitch_deg", "chute_drag_area_m2") + NAMES + FLAGS
 
 
 def _with_pitch(s, pitch_deg):
@@ -70,7 +69,7 @@ STUDIES = _build_studies()
 def metrics_dict(m):
     """A Metrics as {name: float} for NAMES plus {flag: bool} for ignition_found, finite."""
     out = {name: float(np.asarray(getattr(m, name))) for name in NAMES}
-    out.update({name: bool(np.asarray(getattr(m, name))) for name in FLAG_NAMES})
+    out.update({name: bool(np.asarray(getattr(m, name))) for name in FLAGS})
     return out
 
 
@@ -95,7 +94,7 @@ def read_metrics_csv(path):
     with open(path, newline="") as f:
         for row in csv.DictReader(f):
             values = {name: float(row[name]) for name in NAMES}
-            values.update({name: row[name] == "True" for name in FLAG_NAMES})
+            values.update({name: row[name] == "True" for name in FLAGS})
             table.setdefault(row["study"], {})[row["case"]] = values
     return table
 
@@ -118,11 +117,8 @@ class TrendRow:
         return self.holds and math.isfinite(self.noise) and not self.margin > self.noise
 
 
-_UNITS = (("_dps", "deg/s"), ("_deg", "deg"), ("_s", "s"), ("_m", "m"))
 
 
-def _unit(name):
-    return next((u for suffix, u in _UNITS if name.endswith(suffix)), "")
 
 
 def _get(table, study, case, name):
@@ -141,7 +137,7 @@ def _num(table, study, case, name):
 
 
 def _show(x, name):
-    return f"{x:.3f} {_unit(name)}" if math.isfinite(x) else "nan"
+    return f"{x:.3f} {unit_of(name)}" if math.isfinite(x) else "nan"
 
 
 def _noise(noise, study, cases, name):
