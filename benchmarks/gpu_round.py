@@ -1,0 +1,121 @@
+"""One GPU round in one command: every measurement the speed work needs, in priority order,
+within a time budget, keeping whatever finished if it is cut off.
+
+    python -m benchmarks.gpu_round --out DIR [--budget-s 540] [--probe FOLDER]
+
+Steps, most important first (each a separate process, so that each program form compiles
+from a clean start and one step's failure cannot take the others with it):
+1. `mc1e6`: 1,000,000 default extractions, the unrolled stages, blocks of 524,288;
+2. `robust-*`: the 4,096-sample robust gradient with each way a step skips contact (the
+   default contact groups, one branch a step, no branch: `--contact-branches`), and with no
+   branch under XLA's command buffers; `mc131k-sum`: a block of 131,072 with the summed
+   vector form (`--vector-form sum`), against the stacked one of step 4;
+3. `probe`: the outside baseline script at 10,000 and 100,000 samples, in the same call;
+4. `profile`: time per step at blocks of 32,768 and 131,072, the HLO kernel table of the
+   larger, and a kernel trace of the smaller.
+
+Each step's rows are appended to DIR/rows.jsonl as they are measured and DIR/table.md is
+rewritten after every step, so a round cut short by its call's limit still reports the steps
+that ended. A step gets the time that is left, at most its own cap.
+"""
+import argparse
+import glob
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+COMMAND_BUFFERS = "--xla_gpu_enable_command_buffer=+WHILE,+CONDITIONAL --xla_gpu_graph_min_graph_size=1"
+ROBUST = ["-m", "benchmarks", "--sizes", "--no-accuracy", "--no-gradients", "--robust", "4096",
+          "--skip", "single", "flops", "--reps", "3"]
+
+
+def steps(probe):
+    """(name, extra environment, arguments after `python`, cap in seconds)."""
+    out = [("mc1e6", {},
+            ["-m", "benchmarks", "--sizes", "1000000", "--blocks", "524288", "--no-accuracy",
+             "--no-gradients", "--skip", "single", "--reps", "1"], 150)]
+    for branches in ("groups", "step", "none"):
+        out.append((f"robust-{branches}", {}, ROBUST + ["--contact-branches", branches], 110))
+    out.append(("robust-none-cmdbuf", {"XLA_FLAGS": COMMAND_BUFFERS}, ROBUST + ["--contact-branches", "none"], 110))
+    out.append(("mc131k-sum", {}, ["-m", "benchmarks.gpu_profile", "--blocks", "131072", "--vector-form", "sum",
+                                   "--label", "sum"], 80))
+    if probe:
+        out.append(("probe", {}, ["-m", "benchmarks", "--sizes", "--no-accuracy", "--no-gradients",
+                                  "--skip", "single", "flops", "--probe", probe,
+                                  "--probe-sizes", "10000", "100000"], 90))
+    out.append(("profile", {},
+                ["-m", "benchmarks.gpu_profile", "--blocks", "32768", "131072",
+                 "--hlo", "131072", "--trace", "32768", "--label", "round"], 150))
+    return out
+
+
+def table(done):
+    lines = ["| step | status | wall (s) | what | compile (s) | run (s) | sample-steps/s | note |",
+             "|---|---|---:|---|---:|---:|---:|---|"]
+    for name, status, wall, rows in done:
+        measured = [r for r in rows if "what" in r] or [{}]
+        for r in measured:
+            note = r.get("note") or r.get("error") or (f"{r['us_per_step']} us/step, {r.get('temp_bytes_per_sample')} "
+                                                       f"temp B/sample" if "us_per_step" in r else "")
+            lines.append(f"| {name} | {status} | {wall:.0f} | {r.get('what', '')} {r.get('block', '')} | "
+                         f"{r.get('compile_s', r.get('compile_plus_first_s', ''))} | "
+                         f"{r.get('run_s', '')} | {r.get('sample_steps_per_s', '')} | {note} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--budget-s", type=float, default=540.0)
+    ap.add_argument("--probe", default=None, help="folder holding the baseline naive_probe.py")
+    ap.add_argument("--only", nargs="*", default=None, help="run only these steps")
+    a = ap.parse_args(argv)
+    os.makedirs(a.out, exist_ok=True)
+    t_end = time.monotonic() + a.budget_s
+    work = tempfile.mkdtemp(prefix="gpu_round_")
+    done = []
+    for name, env, args, cap in steps(a.probe):
+        if a.only is not None and name not in a.only:
+            continue
+        left = t_end - time.monotonic()
+        if left < 20:
+            done.append((name, "not run (budget)", 0.0, []))
+            continue
+        sub = os.path.join(work, name)
+        t0 = time.monotonic()
+        cmd = [sys.executable] + args + ["--out", sub]
+        print(f"[gpu_round] {name}: {' '.join(f'{k}={v}' for k, v in env.items())} {' '.join(cmd[1:])} "
+              f"(at most {min(cap, left):.0f} s)", flush=True)
+        try:
+            p = subprocess.run(cmd, env=dict(os.environ, **env), timeout=min(cap, left),
+                               capture_output=True, text=True)
+            status = "ok" if p.returncode == 0 else f"rc {p.returncode}"
+            log = p.stdout[-4000:] + p.stderr[-4000:]
+        except subprocess.TimeoutExpired as e:
+            status, log = "timed out", str(e.stdout or "")[-4000:]
+        wall = time.monotonic() - t0
+        rows = []
+        for path in glob.glob(os.path.join(sub, "rows.jsonl")):
+            with open(path) as f:
+                rows = [json.loads(line) for line in f if line.strip()]
+        with open(os.path.join(a.out, "rows.jsonl"), "a") as f:
+            for r in rows:
+                f.write(json.dumps(dict(r, step=name, env=env)) + "\n")
+        with open(os.path.join(a.out, "log.txt"), "a") as f:
+            f.write(f"=== {name} ({status}, {wall:.1f} s)\n{log}\n")
+        for extra in glob.glob(os.path.join(sub, "hlo_*.md")) + glob.glob(os.path.join(sub, "kernels_*.json")):
+            shutil.copy(extra, os.path.join(a.out, os.path.basename(extra)))
+        done.append((name, status, wall, rows))
+        with open(os.path.join(a.out, "table.md"), "w") as f:
+            f.write(table(done))
+        print(f"[gpu_round] {name}: {status} in {wall:.0f} s", flush=True)
+    print(table(done))
+    shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
