@@ -111,6 +111,47 @@ def test_stability_limit_without_chute_follows_sill_stiffness():
     assert stable_dt(softer_floor) == pytest.approx(limit)
 
 
+@pytest.mark.parametrize("field, factor", [("floor_damping_nspm2", 400.0), ("contact_damping_nspm", 1600.0),
+                                           ("restraint_damping_nspm", 400.0), ("sill_damping_nspm", 300.0)])
+def test_a_damper_too_stiff_for_the_step_is_refused_naming_it(field, factor):
+    """The bound counts each spring-damper pair's damping: with c dt / m large an explicit step
+    is unstable however soft the spring (the fuzzed scenarios that ran non-finite). The largest
+    eigenvalue of an overdamped pair tends to c / m, so the bound falls as the damper grows."""
+    s = default_scenario()
+    heavy = _replace(s, "hold", **{field: factor * getattr(s.hold, field)})
+    assert getattr(heavy.hold, field) <= _meta(s, "hold", field)["range"][1]   # inside its own range
+    assert stable_dt(heavy) < s.sim.dt_s < stable_dt(s)
+    msg = _refusal(heavy)
+    assert "scenario.sim.dt_s" in msg and field in msg and f"{stable_dt(heavy):.3g}" in msg
+
+
+def test_the_overdamped_rate_is_the_eigenvalue_of_the_pair():
+    """`_rate` against the roots of x'' + gamma x' + omega^2 x = 0, computed by numpy."""
+    import numpy as np
+    from airlaunch_jax.model.validation import _rate
+    for omega, gamma in ((10.0, 1.0), (10.0, 20.0), (10.0, 25.0), (3.0, 400.0), (0.0, 7.0)):
+        roots = np.roots([1.0, gamma, omega ** 2])
+        assert _rate(omega, gamma) == pytest.approx(np.max(np.abs(roots)), rel=1e-9)
+
+
+def test_a_vehicle_taller_than_the_hold_is_refused():
+    s = default_scenario()
+    top = s.vehicle.diameter_m + s.vehicle.cradle_height_m
+    msg = _refusal(_replace(s, "hold", ceiling_height_m=top - 0.04))
+    assert "scenario.hold.ceiling_height_m" in msg and "would not fit under the ceiling" in msg
+    assert validate(_replace(s, "hold", ceiling_height_m=top + 0.05)) is True
+
+
+@pytest.mark.parametrize("part, changes", [("hold", dict(floor_length_m=2.2)), ("vehicle", dict(nozzle_to_sill_m=43.0))])
+def test_a_vehicle_that_does_not_start_on_the_floor_is_refused(part, changes):
+    s = default_scenario()
+    msg = _refusal(_replace(s, part, **changes))
+    assert "scenario.vehicle.nozzle_to_sill_m" in msg and "must start on the floor" in msg
+    room = s.hold.floor_length_m + s.hold.ramp_length_m - s.vehicle.cradle_fwd_m
+    assert validate(_replace(s, "vehicle", nozzle_to_sill_m=room - 0.01)) is True
+    assert "outside the allowed range" in _refusal(_replace(s, "vehicle", nozzle_to_sill_m=room + 0.01))
+
+
 def test_cradle_longer_than_vehicle_is_refused():
     s = default_scenario()
     msg = _refusal(_replace(s, "vehicle", cradle_fwd_m=s.vehicle.length_m + 1.0))

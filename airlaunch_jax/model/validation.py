@@ -59,16 +59,27 @@ def _walk(obj, prefix):
             yield path, value, f.metadata
 
 
-OMEGA_DT_MAX = 1.0   # RK4 is stable to |omega dt| = 2.83 on the imaginary axis; keep a margin
+OMEGA_DT_MAX = 1.0   # RK4 is stable to |lambda dt| = 2.83 on the imaginary axis, 2.79 on the real one; keep a margin
 
 
-def stable_dt(scenario):
-    """Largest time step (s) with omega * dt <= OMEGA_DT_MAX for the stiffest modes we know:
-    the vehicle heaving and pitching on its floor support (bounded by the sum of the squared
-    uncoupled rates), on the sill (a spring at the far end of a rail acts on the effective mass
-    1 / (1/m + d^2/I)), the skin on a wall at every station, friction below
-    its creep speed (a viscous rate mu g / v_creep), the canopy bouncing on the riser, and the
-    canopy swinging about its confluence point under the steady pull q CA."""
+def _rate(omega, gamma):
+    """The largest |eigenvalue| of x'' + gamma x' + omega^2 x = 0: omega where it is
+    underdamped (gamma <= 2 omega), gamma / 2 + sqrt(gamma^2 / 4 - omega^2) where overdamped,
+    which tends to gamma as the damping grows (an explicit step is then limited by c dt / m).
+    Batched fields: the worst member."""
+    omega, gamma = np.asarray(omega, float), np.asarray(gamma, float)
+    over = np.sqrt(np.maximum(0.25 * gamma ** 2 - omega ** 2, 0.0))
+    return float(np.max(np.where(gamma > 2.0 * omega, 0.5 * gamma + over, omega)))
+
+
+def stable_rates(scenario):
+    """{field that sets it: rate (1/s)} for the stiffest modes we know, damping included: the
+    vehicle heaving and pitching on its floor support (bounded by the sums of the squared
+    uncoupled rates and of the damping rates), on the sill (a spring-damper at the far end of a
+    rail acts on the effective mass 1 / (1/m + d^2/I)), the skin on a wall or the ceiling at
+    every station, the restraint, friction below its creep speed (a viscous rate mu g /
+    v_creep), the canopy bouncing on the riser, and the canopy swinging about its confluence
+    point under the steady pull q CA."""
     v, hold = scenario.vehicle, scenario.hold
     f = lambda x: np.asarray(x, dtype=float)    # batched concrete fields: take the worst case
     m = f(v.mass_kg)
@@ -77,20 +88,66 @@ def stable_dt(scenario):
     lever2 = np.maximum(x_aft ** 2, x_fwd ** 2) + z_rail ** 2
     inv_mass = 1.0 / m + lever2 / i_pitch        # at a rail end, the worst point
     length, centre = x_fwd - x_aft, 0.5 * (x_aft + x_fwd)
-    k_floor = 2.0 * f(hold.floor_stiffness_npm2)          # both rails, per metre
-    heave, pitch = k_floor * length / m, k_floor * (length ** 3 / 12.0 + length * centre ** 2) / i_pitch
-    omegas = [np.max(np.sqrt(heave + pitch)),             # bound on the coupled heave-pitch pair
-              np.max(np.sqrt(2.0 * f(hold.sill_stiffness_npm) * inv_mass)),
-              np.max(np.sqrt(v.body_stations * f(hold.contact_stiffness_npm) / m)),
-              np.max(f(hold.side_friction_coefficient) * G0_MPS2 / f(hold.friction_slip_mps)),
-              np.max(f(hold.friction_coefficient) * G0_MPS2 / f(hold.rolling_slip_mps))]
+    moment = length ** 3 / 12.0 + length * centre ** 2
+    k_floor, c_floor = 2.0 * f(hold.floor_stiffness_npm2), 2.0 * f(hold.floor_damping_nspm2)   # both rails
+    floor = _rate(np.sqrt(k_floor * length / m + k_floor * moment / i_pitch),
+                  c_floor * length / m + c_floor * moment / i_pitch)
+    rates = {
+        "hold.floor_stiffness_npm2 and floor_damping_nspm2": floor,
+        "hold.sill_stiffness_npm and sill_damping_nspm": _rate(np.sqrt(2.0 * f(hold.sill_stiffness_npm) * inv_mass),
+                                                              2.0 * f(hold.sill_damping_nspm) * inv_mass),
+        "hold.contact_stiffness_npm and contact_damping_nspm": _rate(
+            np.sqrt(v.body_stations * f(hold.contact_stiffness_npm) / m), v.body_stations * f(hold.contact_damping_nspm) / m),
+        "hold.restraint_stiffness_npm and restraint_damping_nspm": _rate(
+            np.sqrt(f(hold.restraint_stiffness_npm) / m), f(hold.restraint_damping_nspm) / m),
+        "hold.side_friction_coefficient over friction_slip_mps": float(np.max(
+            f(hold.side_friction_coefficient) * G0_MPS2 / f(hold.friction_slip_mps))),
+        "hold.friction_coefficient over rolling_slip_mps": float(np.max(
+            f(hold.friction_coefficient) * G0_MPS2 / f(hold.rolling_slip_mps))),
+    }
     if scenario.chute is not None and scenario.chute.model == ChuteModel.KIRCHHOFF:
         c, carrier = scenario.chute, scenario.carrier
-        omegas.append(np.max(np.sqrt(f(riser_stiffness(c)) / f(c.mass_kg))))
+        omega = np.sqrt(f(riser_stiffness(c)) / f(c.mass_kg))
+        rates["chute.riser_rated_load_n, riser_rated_strain, riser_length_m and riser_damping_ratio"] = _rate(
+            omega, 2.0 * f(c.riser_damping_ratio) * omega)
         q = 0.5 * f(density(carrier.altitude_m)) * f(carrier.speed_mps) ** 2
         swing = q * f(c.drag_area_m2) * f(parachute.line_length(c))
-        omegas.append(np.max(np.sqrt(swing / f(parachute.inertia_diag(c)[1]))))
-    return OMEGA_DT_MAX / max(omegas)
+        rates["chute.drag_area_m2 over the canopy's inertia"] = float(np.max(
+            np.sqrt(swing / f(parachute.inertia_diag(c)[1]))))
+    return rates
+
+
+def stable_dt(scenario):
+    """Largest time step (s) with |lambda| dt <= OMEGA_DT_MAX for every mode of `stable_rates`."""
+    return OMEGA_DT_MAX / max(stable_rates(scenario).values())
+
+
+def _check_fit(scenario):
+    """The vehicle fits in the hold and starts on its floor: its top under the ceiling (clear
+    by more than the contact smoothing, where a contact starts to push), and its cradle's
+    forward end on the floor and ramp. (Inside the walls: the lateral check in `validate`.)"""
+    v, h = scenario.vehicle, scenario.hold
+    if _all_concrete(v.diameter_m, v.cradle_height_m, h.ceiling_height_m, h.contact_smoothing_m):
+        need = float(np.max(np.asarray(v.diameter_m, float) + np.asarray(v.cradle_height_m, float)
+                            + np.asarray(h.contact_smoothing_m, float)))
+        if np.any(np.asarray(h.ceiling_height_m, float) <= need):
+            raise ScenarioError(
+                f"scenario.hold.ceiling_height_m = {float(np.min(h.ceiling_height_m))!r} is outside the allowed "
+                f"range ({need:.4g}, 10]: the vehicle (vehicle.diameter_m {float(np.max(v.diameter_m)):g} on "
+                f"vehicle.cradle_height_m {float(np.max(v.cradle_height_m)):g}, plus hold.contact_smoothing_m) "
+                "would not fit under the ceiling")
+    if _all_concrete(v.nozzle_to_sill_m, v.cradle_fwd_m, v.yaw_deg, h.floor_length_m, h.ramp_length_m):
+        floor = np.asarray(h.floor_length_m, float) + np.asarray(h.ramp_length_m, float)
+        reach = np.asarray(v.cradle_fwd_m, float) * np.cos(np.radians(np.asarray(v.yaw_deg, float)))
+        room = float(np.min(floor - reach))
+        if np.any(np.asarray(v.nozzle_to_sill_m, float) > floor - reach):
+            allowed = f"[0, {room:.4g}]" if room >= 0 else "empty"
+            raise ScenarioError(
+                f"scenario.vehicle.nozzle_to_sill_m = {float(np.max(v.nozzle_to_sill_m))!r} is outside the allowed "
+                f"range {allowed}: the cradle's forward end (vehicle.cradle_fwd_m "
+                f"{float(np.max(v.cradle_fwd_m)):g} from the nozzle) would lie beyond the floor and ramp "
+                f"(hold.floor_length_m + ramp_length_m = {float(np.min(floor)):g} m); the vehicle must start on "
+                "the floor")
 
 
 def validate(scenario):
@@ -125,14 +182,19 @@ def validate(scenario):
                 f"scenario.vehicle.lateral_offset_m = {float(v.lateral_offset_m)!r} is outside the allowed "
                 f"range [{lo:.3g}, {hi:.3g}] for yaw_deg = {float(v.yaw_deg)!r}: the vehicle would start "
                 f"inside a side wall of the {float(h.width_m):g} m hold")
+    _check_fit(scenario)
     try:
-        dt_max = stable_dt(scenario)
+        rates = stable_rates(scenario)
     except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
-        dt_max = None           # stiffness or masses are traced: checked where they were concrete
-    if dt_max is not None and scenario.sim.dt_s > dt_max:
-        raise ScenarioError(
-            f"scenario.sim.dt_s = {scenario.sim.dt_s!r} is outside the allowed range (0, {dt_max:.3g}] "
-            f"set by the contact, riser and canopy stiffness (omega * dt <= {OMEGA_DT_MAX:g})")
+        rates = None            # stiffness or masses are traced: checked where they were concrete
+    if rates is not None:
+        source, rate = max(rates.items(), key=lambda kv: kv[1])
+        dt_max = OMEGA_DT_MAX / rate
+        if scenario.sim.dt_s > dt_max:
+            raise ScenarioError(
+                f"scenario.sim.dt_s = {scenario.sim.dt_s!r} is outside the allowed range (0, {dt_max:.3g}] "
+                f"set by scenario.{source} (an explicit step needs |lambda| dt <= {OMEGA_DT_MAX:g}; "
+                f"this mode's rate is {rate:.4g} 1/s)")
     if scenario.sim.output_interval_s < scenario.sim.dt_s:
         raise ScenarioError(f"scenario.sim.output_interval_s = {scenario.sim.output_interval_s!r} is "
                             f"outside the allowed range [dt_s = {scenario.sim.dt_s!r}, 10]")
