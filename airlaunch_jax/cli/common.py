@@ -1,5 +1,5 @@
 """What the subcommands of the `airlaunch` command share: the scenario argument and the metrics table."""
-from ..sim.metrics import NAMES, unit_of
+from ..sim.metrics import FLAGS, NAMES, unit_of
 
 
 def load_scenario_arg(path_or_none):
@@ -18,6 +18,6 @@ def metrics_table(values):
     lines = [f"{'metric':<{width}}  {'value':>12}  unit", "-" * (width + 22)]
     for name in NAMES:
         lines.append(f"{name:<{width}}  {values[name]:>12.4f}  {unit_of(name)}")
-    for name in ("ignition_found", "finite"):
+    for name in FLAGS:
         lines.append(f"{name:<{width}}  {str(values[name]):>12}")
     return "\n".join(lines)
