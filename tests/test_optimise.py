@@ -187,8 +187,15 @@ def test_another_start_bounds_and_objective_reuse_the_program_and_give_their_own
     np.testing.assert_allclose(np.asarray(g), fd, rtol=2e-4, atol=1e-6)
 
 
-def test_a_scenario_that_does_not_hash_is_told_apart_by_identity():
-    from airlaunch_jax.design.optimise import _scenario_key
-    assert _scenario_key(BASE) == _scenario_key(dataclasses.replace(BASE))
+def test_a_scenario_that_does_not_hash_is_keyed_by_value():
+    """The optimiser's programs hold their base scenario as constants, so its key is the
+    scenario's values (`sim.programs.value_key`): equal values share a key, arrays included
+    (a fitted wake's, or a field given as an array), and any changed value gives another."""
+    from airlaunch_jax.sim.programs import value_key
+    assert value_key(BASE) == value_key(dataclasses.replace(BASE))
     odd = dataclasses.replace(BASE, carrier=dataclasses.replace(BASE.carrier, speed_mps=jnp.array(210.0)))
-    assert _scenario_key(odd) == ("id", id(odd))
+    same = dataclasses.replace(BASE, carrier=dataclasses.replace(BASE.carrier, speed_mps=jnp.array(210.0)))
+    other = dataclasses.replace(BASE, carrier=dataclasses.replace(BASE.carrier, speed_mps=jnp.array(210.5)))
+    hash(value_key(odd))
+    assert value_key(odd) == value_key(same) and value_key(odd) != value_key(other)
+    assert value_key(odd) != value_key(BASE)          # an array leaf is not the float it holds
