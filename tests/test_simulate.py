@@ -30,21 +30,91 @@ def test_trajectory_shapes_and_time_grid(short_run):
                  "ceiling_clearance_m", "altitude_m"):
         assert getattr(tr, name).shape == (n,), name
     np.testing.assert_allclose(np.diff(np.asarray(tr.t_s)), SHORT.sim.output_interval_s, rtol=1e-12)
+    # the grid itself: sample i at i output intervals, from exactly 0 to the end of the span
+    np.testing.assert_allclose(np.asarray(tr.t_s), np.arange(n) * SHORT.sim.output_interval_s,
+                               rtol=1e-12, atol=0.0)
+    assert float(tr.t_s[0]) == 0.0
+    assert float(tr.t_s[-1]) == pytest.approx(SHORT.sim.duration_s, rel=1e-12)
+    # the running reductions saw the same clock: their last step is the last sample
+    assert float(tr.running.t_s) == pytest.approx(float(tr.t_s[-1]), rel=1e-12)
+    assert tr.vehicle_position_m.shape == (n, 3) and tr.vehicle_quaternion.shape == (n, 4)
+    assert tr.chute_position_m.shape == (n, 3) and tr.riser_tension_n.shape == (n,)
     assert bool(tr.finite)
+    for name in ("pitch_deg", "pitch_rate_dps", "pallet_distance_m", "separation_m",
+                 "ceiling_clearance_m", "altitude_m", "riser_tension_n", "vehicle_position_m",
+                 "vehicle_quaternion", "chute_position_m"):
+        assert np.all(np.isfinite(np.asarray(getattr(tr, name)))), name
 
 
 def test_initial_state_matches_scenario(short_run):
     tr = short_run
+    # the vehicle starts level on the floor (`initial_state`: zero pitch relative to it, the
+    # scenario's yaw, 0 here), so its pitch above the horizon is the carrier's pitch
+    assert SHORT.vehicle.yaw_deg == 0.0
     assert float(tr.pitch_deg[0]) == pytest.approx(SHORT.carrier.pitch_deg, abs=1e-9)
     assert float(tr.pallet_distance_m[0]) == 0.0
     # the sill flies at the carrier altitude; the CG starts above the floor plane
     assert float(tr.altitude_m[0]) > SHORT.carrier.altitude_m
+    # the first sample is the initial state, vehicle and canopy
+    s0 = aj.initial_state(SHORT)
+    np.testing.assert_allclose(np.asarray(tr.vehicle_position_m[0]), np.asarray(s0.vehicle.position_m),
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(tr.vehicle_quaternion[0]), np.asarray(s0.vehicle.quaternion),
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(tr.chute_position_m[0]), np.asarray(s0.chute.position_m),
+                               rtol=1e-12, atol=1e-12)
+    x0, _, z0 = np.asarray(s0.vehicle.position_m)
+    assert float(tr.separation_m[0]) == pytest.approx(np.hypot(x0, z0), rel=1e-12)
+    # and it has moved by the next sample: the restraint lets go at t = 0
+    assert SHORT.hold.release_delay_s == 0.0
+    assert not np.allclose(np.asarray(tr.vehicle_position_m[1]), np.asarray(s0.vehicle.position_m),
+                           rtol=0.0, atol=1e-6)
+
+
+def test_metrics_agree_with_the_saved_samples(short_run):
+    """The running reductions see every step, the samples every other one: a maximum over the
+    steps is at least the maximum over the samples and exceeds it by at most what the signal
+    moves in one output interval; a minimum likewise."""
+    tr, m = short_run, aj.metrics(short_run)
+    dt_out = SHORT.sim.output_interval_s
+    pitch, rate = np.asarray(tr.pitch_deg), np.asarray(tr.pitch_rate_dps)
+    clearance = np.asarray(tr.ceiling_clearance_m)
+    eps = 1e-9
+    assert float(m.max_pitch_deg) >= pitch.max() - eps
+    assert float(m.max_pitch_deg) <= pitch.max() + np.abs(rate).max() * dt_out
+    assert float(m.max_pitch_rate_dps) >= rate.max() - eps
+    assert float(m.max_pitch_rate_dps) <= rate.max() + np.abs(np.diff(rate)).max() + eps
+    assert float(m.min_ceiling_clearance_m) <= clearance.min() + eps
+    assert float(m.min_ceiling_clearance_m) >= clearance.min() - np.abs(np.diff(clearance)).max() - eps
+    # exit inside the span; the pitch still rising at its end (the peak comes near 11.8 s),
+    # so no ignition point: the ignition values are those of the last sample
+    t_exit = float(m.exit_time_s)
+    assert 0.0 < t_exit < SHORT.sim.duration_s
+    assert np.all(rate[np.asarray(tr.t_s) > t_exit] > 0.0)
+    assert not bool(m.ignition_found)
+    assert float(m.ignition_time_s) == pytest.approx(float(tr.t_s[-1]), rel=1e-12)
+    assert float(m.ignition_pitch_deg) == pytest.approx(float(pitch[-1]), rel=1e-12)
+    assert float(m.ignition_pitch_rate_dps) == pytest.approx(float(rate[-1]), rel=1e-12)
+    assert float(m.ignition_altitude_m) == pytest.approx(float(tr.altitude_m[-1]), rel=1e-12)
+    assert float(m.ignition_separation_m) == pytest.approx(float(tr.separation_m[-1]), rel=1e-12)
+
+
+def test_riser_tension_is_a_pull(short_run):
+    """A riser pulls or is slack, never pushes; once the canopy has filled it pulls."""
+    tension = np.asarray(short_run.riser_tension_n)
+    assert np.all(tension >= 0.0)
+    t = np.asarray(short_run.t_s)
+    assert np.all(tension[t >= 2.0] > 0.0)
 
 
 def test_vehicle_rolls_aft_and_pallet_distance_grows(short_run):
     d = np.asarray(short_run.pallet_distance_m)
     assert d[-1] > 10.0
     assert np.all(np.diff(d) > -1e-6)     # rolls aft monotonically (restraint released at t = 0)
+    # and strictly, from the first sample on, while the cradle is on the floor (before exit)
+    on_floor = np.asarray(short_run.t_s) <= float(aj.metrics(short_run).exit_time_s)
+    assert on_floor.sum() > 10
+    assert np.all(np.diff(d[on_floor]) > 0.0)
 
 
 def test_no_parachute_and_no_aero_options_run():

@@ -2,6 +2,7 @@
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 
 import airlaunch_jax as al
@@ -29,20 +30,65 @@ def _is_png(path):
     return len(data) > 1000 and data[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_plot_study_writes_png(tmp_path, short_runs):
+# the time panels in the order the figures draw them: (trajectory field, scale to the plot)
+TIME_PANELS = (("pitch_deg", 1.0), ("pitch_rate_dps", 1.0), ("pallet_distance_m", 1.0),
+               ("separation_m", 1.0), ("ceiling_clearance_m", 1.0))
+
+
+def _xy(t, y):
+    return np.column_stack([np.asarray(t, dtype=float), np.asarray(y, dtype=float)])
+
+
+def test_plot_study_draws_each_case_on_every_panel(tmp_path, short_runs):
     path = tmp_path / "study.png"
-    plot_study("short study", [(label, traj) for label, _, traj in short_runs], path)
+    fig = plot_study("short study", [(label, traj) for label, _, traj in short_runs], path,
+                     return_figure=True)
     assert _is_png(path)
+    axes = fig.axes
+    assert len(axes) == 6
+    # the two cases differ, so a panel showing one case's data for the other fails below
+    assert not np.allclose(np.asarray(short_runs[0][2].pitch_deg), np.asarray(short_runs[1][2].pitch_deg))
+    for ax, (field, scale) in zip(axes, TIME_PANELS):
+        for label, _, traj in short_runs:
+            lines = [ln for ln in ax.get_lines() if ln.get_label() == label]
+            assert len(lines) == 1, (field, label)
+            np.testing.assert_array_equal(lines[0].get_xydata(),
+                                          _xy(traj.t_s, np.asarray(getattr(traj, field)) * scale),
+                                          err_msg=f"{field}, {label}")
+    # each case's ignition point (the end of the span here: no peak in 1 s) on the pitch panel
+    markers = [ln for ln in axes[0].get_lines() if ln.get_marker() in ("*", "X")]
+    assert len(markers) == len(short_runs)
+    for ln, (_, _, traj) in zip(markers, short_runs):
+        m = al.metrics(traj)
+        np.testing.assert_array_equal(ln.get_xydata(),
+                                      [[float(m.ignition_time_s), float(m.ignition_pitch_deg)]])
 
 
-def test_plot_trajectory_writes_png(tmp_path, short_runs):
+def test_plot_trajectory_draws_the_run(tmp_path, short_runs):
     _, scenario, traj = short_runs[0]
     path = tmp_path / "run.png"
-    plot_trajectory(traj, scenario, path)
+    fig = plot_trajectory(traj, scenario, path, return_figure=True)
     assert _is_png(path)
+    panels = fig.axes[:8]          # 4 x 2 panels, then the colour bar's axes
+    assert len(fig.axes) == 9
+    # the time panels and the riser tension (kN): the run's line is each panel's first
+    for ax, (field, scale) in zip(panels[:6], TIME_PANELS + (("riser_tension_n", 1.0e-3),)):
+        np.testing.assert_array_equal(ax.get_lines()[0].get_xydata(),
+                                      _xy(traj.t_s, np.asarray(getattr(traj, field)) * scale),
+                                      err_msg=field)
+    # both side views: the CG's and the canopy's paths in the carrier's x-z plane
+    cg, chute = np.asarray(traj.vehicle_position_m), np.asarray(traj.chute_position_m)
+    for ax in panels[6:]:
+        by_label = {ln.get_label(): ln for ln in ax.get_lines()}
+        assert {"vehicle CG", "canopy"} <= set(by_label), sorted(by_label)
+        np.testing.assert_array_equal(by_label["vehicle CG"].get_xydata(), cg[:, [0, 2]])
+        np.testing.assert_array_equal(by_label["canopy"].get_xydata(), chute[:, [0, 2]])
     other = tmp_path / "run_default_hold.png"
-    plot_trajectory(traj, None, other)
+    fig = plot_trajectory(traj, None, other, return_figure=True)
     assert _is_png(other)
+    np.testing.assert_array_equal(fig.axes[0].get_lines()[0].get_xydata(), _xy(traj.t_s, traj.pitch_deg))
+    # the return value is the path unless the figure is asked for
+    assert plot_trajectory(traj, None, other) == other
 
 
 def test_studies_vary_one_value_each():
