@@ -200,3 +200,23 @@ def test_traced_field_is_not_inspected():
     # the same value given concretely is refused
     with pytest.raises(ScenarioError):
         validate(_replace(s, "carrier", pitch_deg=hi + 5.0))
+
+
+@pytest.mark.parametrize("changes, named", [(dict(cradle_fwd_m=1.2, cradle_aft_m=0.4), "cradle_fwd_m"),
+                                            (dict(cradle_aft_m=9.0), "cradle_aft_m")])
+def test_a_cg_outside_its_cradle_is_refused(changes, named):
+    """A vehicle whose CG is not over its cradle tips over on the floor (the skin has no floor
+    contact, so it would fall through it): refused, naming the cradle's end it lies beyond."""
+    msg = _refusal(_replace(default_scenario(), "vehicle", **changes))
+    assert f"scenario.vehicle.{named}" in msg and "needs its CG over it" in msg
+
+
+def test_a_slender_body_on_wide_rails_is_bounded_by_its_roll():
+    """Rolling on the two rails: its rate grows as the roll inertia shrinks (m r^2 / 2), and for a
+    0.25 m body on rails 1.6 m apart it sets the step (a fuzzed scenario that ran non-finite)."""
+    thin = _replace(default_scenario(), "vehicle", diameter_m=0.25)
+    from airlaunch_jax.model.validation import stable_rates
+    rates = stable_rates(thin)
+    assert max(rates, key=rates.get) == "hold.floor_stiffness_npm2 and floor_damping_nspm2 (rolling on the rails)"
+    msg = _refusal(thin)
+    assert "scenario.sim.dt_s" in msg and "rolling on the rails" in msg

@@ -76,24 +76,32 @@ def stable_rates(scenario):
     """{field that sets it: rate (1/s)} for the stiffest modes we know, damping included: the
     vehicle heaving and pitching on its floor support (bounded by the sums of the squared
     uncoupled rates and of the damping rates), on the sill (a spring-damper at the far end of a
-    rail acts on the effective mass 1 / (1/m + d^2/I)), the skin on a wall or the ceiling at
+    rail acts on the effective mass 1 / (1/m + d^2/I)), rolling on the two rails (floor and sill:
+    the rails pushing against each other), the skin on a wall or the ceiling at
     every station, the restraint, friction below its creep speed (a viscous rate mu g /
     v_creep), the canopy bouncing on the riser, and the canopy swinging about its confluence
     point under the steady pull q CA."""
     v, hold = scenario.vehicle, scenario.hold
     f = lambda x: np.asarray(x, dtype=float)    # batched concrete fields: take the worst case
     m = f(v.mass_kg)
-    x_aft, x_fwd, _, z_rail = (f(x) for x in vehicle_body.rail_ends(v))
-    i_pitch = f(vehicle_body.inertia_diag(v)[1])
+    x_aft, x_fwd, half_width, z_rail = (f(x) for x in vehicle_body.rail_ends(v))
+    i_roll, i_pitch = (f(x) for x in vehicle_body.inertia_diag(v)[:2])
     lever2 = np.maximum(x_aft ** 2, x_fwd ** 2) + z_rail ** 2
     inv_mass = 1.0 / m + lever2 / i_pitch        # at a rail end, the worst point
     length, centre = x_fwd - x_aft, 0.5 * (x_aft + x_fwd)
     moment = length ** 3 / 12.0 + length * centre ** 2
     k_floor, c_floor = 2.0 * f(hold.floor_stiffness_npm2), 2.0 * f(hold.floor_damping_nspm2)   # both rails
-    floor = _rate(np.sqrt(k_floor * length / m + k_floor * moment / i_pitch),
-                  c_floor * length / m + c_floor * moment / i_pitch)
+    # the two rails load together (heave with pitch: the squared rates summed, a bound on the
+    # coupled pair) or against each other (roll: a slender body on rails set wide rolls fast)
+    floor = _rate(np.sqrt(k_floor * (length / m + moment / i_pitch)), c_floor * (length / m + moment / i_pitch))
+    roll_arm = length * half_width ** 2 / i_roll
+    floor_roll = _rate(np.sqrt(k_floor * roll_arm), c_floor * roll_arm)
+    sill_roll_arm = 2.0 * half_width ** 2 / i_roll
     rates = {
         "hold.floor_stiffness_npm2 and floor_damping_nspm2": floor,
+        "hold.floor_stiffness_npm2 and floor_damping_nspm2 (rolling on the rails)": floor_roll,
+        "hold.sill_stiffness_npm and sill_damping_nspm (rolling on the rails)": _rate(
+            np.sqrt(f(hold.sill_stiffness_npm) * sill_roll_arm), f(hold.sill_damping_nspm) * sill_roll_arm),
         "hold.sill_stiffness_npm and sill_damping_nspm": _rate(np.sqrt(2.0 * f(hold.sill_stiffness_npm) * inv_mass),
                                                               2.0 * f(hold.sill_damping_nspm) * inv_mass),
         "hold.contact_stiffness_npm and contact_damping_nspm": _rate(
@@ -123,7 +131,8 @@ def stable_dt(scenario):
 
 
 def _check_fit(scenario):
-    """The vehicle fits in the hold and starts on its floor: its top under the ceiling (clear
+    """The vehicle fits in the hold and rests on its floor: its CG over its cradle (else it tips
+    over), its top under the ceiling (clear
     by more than the contact smoothing, where a contact starts to push), and its cradle's
     forward end on the floor and ramp. (Inside the walls: the lateral check in `validate`.)"""
     v, h = scenario.vehicle, scenario.hold
@@ -136,6 +145,17 @@ def _check_fit(scenario):
                 f"range ({need:.4g}, 10]: the vehicle (vehicle.diameter_m {float(np.max(v.diameter_m)):g} on "
                 f"vehicle.cradle_height_m {float(np.max(v.cradle_height_m)):g}, plus hold.contact_smoothing_m) "
                 "would not fit under the ceiling")
+    if _all_concrete(v.cg_from_nozzle_fraction, v.length_m, v.cradle_aft_m, v.cradle_fwd_m):
+        cg = np.asarray(v.cg_from_nozzle_fraction, float) * np.asarray(v.length_m, float)
+        for name, bad, side in (("cradle_fwd_m", cg > np.asarray(v.cradle_fwd_m, float), "behind"),
+                                ("cradle_aft_m", cg < np.asarray(v.cradle_aft_m, float), "ahead of")):
+            if np.any(bad):
+                value = float(np.max(getattr(v, name)) if name == "cradle_fwd_m" else np.min(getattr(v, name)))
+                raise ScenarioError(
+                    f"scenario.vehicle.{name} = {value!r}: the CG ({float(np.max(cg)):.4g} m from the nozzle, "
+                    f"vehicle.cg_from_nozzle_fraction x length_m) lies {side} the cradle; a vehicle resting on "
+                    f"its cradle needs its CG over it (allowed: cradle_aft_m <= CG <= cradle_fwd_m), or it tips "
+                    "over on the floor")
     if _all_concrete(v.nozzle_to_sill_m, v.cradle_fwd_m, v.yaw_deg, h.floor_length_m, h.ramp_length_m):
         floor = np.asarray(h.floor_length_m, float) + np.asarray(h.ramp_length_m, float)
         reach = np.asarray(v.cradle_fwd_m, float) * np.cos(np.radians(np.asarray(v.yaw_deg, float)))
