@@ -220,3 +220,22 @@ def test_a_slender_body_on_wide_rails_is_bounded_by_its_roll():
     assert max(rates, key=rates.get) == "hold.floor_stiffness_npm2 and floor_damping_nspm2 (rolling on the rails)"
     msg = _refusal(thin)
     assert "scenario.sim.dt_s" in msg and "rolling on the rails" in msg
+
+
+def test_the_canopys_air_load_decay_rates_bound_the_step():
+    """First-order decays count too: the canopy's rotational damping about its axis (no added
+    inertia there: fuzzed scenarios with 3-10 times the default ran non-finite), and the drag's
+    decay of a speed perturbation, rho V CA / (m + a11), checked against its closed form."""
+    import numpy as np
+    from airlaunch_jax.model.validation import stable_rates
+    from airlaunch_jax.physics import parachute
+    from airlaunch_jax.physics.atmosphere import density
+    s = default_scenario()
+    msg = _refusal(_replace(s, "chute", rotational_damping=8.0))
+    assert "scenario.sim.dt_s" in msg and "chute.rotational_damping" in msg
+    rho, c = float(density(s.carrier.altitude_m)), s.chute
+    a11 = float(parachute.added_masses(c, rho)[0][0])
+    want = rho * s.carrier.speed_mps * c.drag_area_m2 / (c.mass_kg + a11)
+    assert stable_rates(s)["chute.drag_area_m2 over chute.mass_kg (the drag's decay)"] == pytest.approx(want, rel=1e-12)
+    assert np.isclose(stable_rates(_replace(s, "chute", rotational_damping=1.0))["chute.rotational_damping"],
+                      2.0 * stable_rates(s)["chute.rotational_damping"], rtol=1e-12)

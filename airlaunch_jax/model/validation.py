@@ -79,8 +79,9 @@ def stable_rates(scenario):
     rail acts on the effective mass 1 / (1/m + d^2/I)), rolling on the two rails (floor and sill:
     the rails pushing against each other), the skin on a wall or the ceiling at
     every station, the restraint, friction below its creep speed (a viscous rate mu g /
-    v_creep), the canopy bouncing on the riser, and the canopy swinging about its confluence
-    point under the steady pull q CA."""
+    v_creep), the canopy bouncing on the riser, the canopy swinging about its confluence
+    point under the steady pull q CA, and the decay rates of the canopy's drag and rotational
+    damping."""
     v, hold = scenario.vehicle, scenario.hold
     f = lambda x: np.asarray(x, dtype=float)    # batched concrete fields: take the worst case
     m = f(v.mass_kg)
@@ -122,6 +123,16 @@ def stable_rates(scenario):
         swing = q * f(c.drag_area_m2) * f(parachute.line_length(c))
         rates["chute.drag_area_m2 over the canopy's inertia"] = float(np.max(
             np.sqrt(swing / f(parachute.inertia_diag(c)[1]))))
+        # first-order decay rates of the canopy's air loads (`parachute.aero_loads`): the drag
+        # on a speed perturbation, rho V CA / (m + a11), and the rotational damping about its
+        # axis, 0.5 rho V CA D0^2 c_rot / I_axial (no added inertia there)
+        rho, speed = f(density(carrier.altitude_m)), f(carrier.speed_mps)
+        a_lin, _ = parachute.added_masses(c, rho)
+        rates["chute.drag_area_m2 over chute.mass_kg (the drag's decay)"] = float(np.max(
+            rho * speed * f(c.drag_area_m2) / (f(c.mass_kg) + f(a_lin[0]))))
+        d0 = f(parachute.nominal_diameter(c))
+        rates["chute.rotational_damping"] = float(np.max(
+            0.5 * rho * speed * f(c.drag_area_m2) * d0 ** 2 * f(c.rotational_damping) / f(parachute.inertia_diag(c)[0])))
     return rates
 
 
