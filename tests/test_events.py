@@ -85,6 +85,13 @@ def test_no_exit_leaves_nan_and_no_ignition():
     assert not bool(r.ignited)
     m = metrics(SimpleNamespace(running=r))
     assert np.isnan(float(m.exit_time_s)) and not bool(m.ignition_found)
+    assert bool(m.finite) and not bool(m.exit_found)     # a flag says it, not a silent NaN
+
+
+def test_an_exit_is_flagged_found():
+    r, _ = run([0.0, 0.01, 0.02], [obs(x) for x in (0.1, -0.1, -0.3)])
+    m = metrics(SimpleNamespace(running=r))
+    assert bool(m.exit_found) and np.isfinite(float(m.exit_time_s))
 
 
 # ------------------------------------------------------------------------------- ignition

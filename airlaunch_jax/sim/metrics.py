@@ -19,6 +19,7 @@ class Metrics:
     min_ceiling_clearance_m: jax.Array  # negative = strike
     ignition_found: jax.Array         # bool: False = no pitch peak before the end of the span
     finite: jax.Array                 # bool: False = the run went non-finite, values are NaN
+    exit_found: jax.Array             # bool: False = the cradle never passed the sill (exit_time_s NaN)
 
     def as_dict(self):
         return {k: v for k, v in self.__dict__.items()}
@@ -27,7 +28,7 @@ class Metrics:
 NAMES = ("exit_time_s", "max_pitch_deg", "max_pitch_rate_dps", "ignition_time_s",
          "ignition_pitch_deg", "ignition_pitch_rate_dps", "ignition_altitude_m",
          "ignition_separation_m", "min_ceiling_clearance_m")
-FLAGS = ("ignition_found", "finite")   # the boolean fields of `Metrics`, in order
+FLAGS = ("ignition_found", "finite", "exit_found")   # the boolean fields of `Metrics`, in order
 
 
 def metrics(trajectory) -> Metrics:
@@ -53,6 +54,7 @@ def metrics_of_running(r) -> Metrics:
         min_ceiling_clearance_m=clean(r.min_ceiling_clearance_m),
         ignition_found=found & ok,
         finite=ok,
+        exit_found=r.exited & ok,
     )
 
 

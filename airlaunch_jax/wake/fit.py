@@ -25,6 +25,7 @@ import csv
 import json
 import math
 import os
+import zipfile
 import sys
 import time
 from dataclasses import dataclass
@@ -396,12 +397,44 @@ def load_fitted_wake(path, dtype=None, name=None) -> FittedWake:
                 raise WakeTableError(f"{where}: not a fitted wake of this package (format {meta.get('format')!r})")
             arrays = {k: np.asarray(z[k]) for k in ("coefficients", "pitch_deg", "origin_m", "spacing_m", "stretch",
                                                      "box_lo_m", "box_hi_m", "blend_m")}
-    except (OSError, KeyError, ValueError) as e:
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
         if isinstance(e, WakeTableError):
             raise
-        raise WakeTableError(f"{where}: cannot read a fitted wake ({e})") from None
+        raise WakeTableError(f"{where}: cannot read a fitted wake ({type(e).__name__}: {e})") from None
+    _check_arrays(where, arrays)
     dt = dtype or (jnp.float64 if jax.config.jax_enable_x64 else jnp.float32)
     return FittedWake(**{k: jnp.asarray(v, dt) for k, v in arrays.items()}, name=where if name is None else name)
+
+
+# the shape of each array of a fitted wake: "P" the number of pitch angles, "." any size >= 4
+_SHAPES = {"coefficients": ("P", ".", ".", ".", 3), "pitch_deg": ("P",), "origin_m": (3,), "spacing_m": (3,),
+           "stretch": (4, 3), "box_lo_m": (3,), "box_hi_m": (3,), "blend_m": ()}
+
+
+def _check_arrays(where, arrays):
+    """Each array of a fitted wake finite, numeric and of its shape, the pitch angles increasing:
+    a file that is not is refused by the array's name, before any of it reaches a flight."""
+    n_pitch = None
+    for key, want in _SHAPES.items():
+        a = arrays[key]
+        if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+            raise WakeTableError(f"{where}: {key} holds {a.dtype} values; expected numbers")
+        if not np.all(np.isfinite(a)):
+            raise WakeTableError(f"{where}: {key} holds non-finite values")
+        ok = a.ndim == len(want)
+        for size, w in zip(a.shape, want):
+            if w == "P":
+                n_pitch = size if n_pitch is None else n_pitch
+                ok &= size == n_pitch and size >= 1
+            elif w == ".":
+                ok &= size >= 4
+            else:
+                ok &= size == w
+        if not ok:
+            shown = tuple("n_pitch" if w == "P" else ">=4" if w == "." else w for w in want)
+            raise WakeTableError(f"{where}: {key} has shape {a.shape}; expected {shown}")
+    if np.any(np.diff(arrays["pitch_deg"]) <= 0):
+        raise WakeTableError(f"{where}: pitch_deg = {arrays['pitch_deg'].tolist()} must increase")
 
 
 def fitted_wake_meta(path):
