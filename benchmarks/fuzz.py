@@ -7,7 +7,8 @@ A draw moves each float field of the default scenario with probability `p_move` 
 +-`spread` of its default (clipped to its range) and with probability `p_anywhere` draws it
 anywhere in its range (log-uniform where the range spans more than two decades and starts
 above zero); the "uniform" sampler (held back for checking: another sampler, another seed)
-draws every moved field anywhere in its range. Each draw is validated as a user's scenario
+draws each field with probability `p_uniform` anywhere in its range and leaves the others at
+their defaults. Each draw is validated as a user's scenario
 would be; the accepted ones run together through the Monte Carlo's per-sample program
 (`montecarlo.run_sample`, vmapped in blocks), so a few hundred cost one compilation.
 
@@ -17,8 +18,8 @@ ignition peak); and defects:
 - a refusal that names no field;
 - a finite run with a NaN metric that no flag explains (exit time without `exit_found`, any
   other metric at all);
-- a finite run whose forward-mode gradient with respect to carrier pitch and drag area is
-  not finite (on the first `n_grad` finite runs).
+- a finite run whose forward-mode gradient of any finite metric with respect to carrier pitch
+  and drag area is not finite (on the first `n_grad` finite runs).
 """
 import argparse
 import collections
@@ -65,13 +66,13 @@ def _anywhere(rng, lo, hi, lo_open):
     return x if not (lo_open and x <= lo) else 0.5 * (lo + hi)
 
 
-def draw(rng, fields, sampler="moves", p_move=0.40, p_anywhere=0.15, spread=0.30):
+def draw(rng, fields, sampler="moves", p_move=0.40, p_anywhere=0.15, spread=0.30, p_uniform=0.10):
     """{path: value} of one fuzzed scenario's moved fields."""
     values = {}
     for path, default, lo, hi, lo_open in fields:
         u = rng.uniform()
         if sampler == "uniform":
-            if u < p_move:
+            if u < p_uniform:
                 values[path] = _anywhere(rng, lo, hi, lo_open)
             continue
         if u < p_anywhere:
@@ -104,11 +105,14 @@ def _program(paths):
         return run_sample(base, Dispersions({}), values, key, BATCH_AXIS)
 
     def grads(x, key, base):
-        def pitch_of(g):
+        def metrics_of(g):
             v = x.at[jnp.asarray([paths.index(p) for p in GRAD_PATHS])].set(g)
-            return one(v, key, base).max_pitch_deg
+            m = one(v, key, base)
+            values = jnp.stack([getattr(m, n) for n in NAMES])
+            return values, values
         g0 = x[jnp.asarray([paths.index(p) for p in GRAD_PATHS])]
-        return jax.jacfwd(pitch_of)(g0)
+        jac, values = jax.jacfwd(metrics_of, has_aux=True)(g0)
+        return values, jac
     return (jax.jit(jax.vmap(one, in_axes=(0, None, None), axis_name=BATCH_AXIS)),
             jax.jit(jax.vmap(grads, in_axes=(0, None, None), axis_name=BATCH_AXIS)))
 
@@ -165,11 +169,13 @@ def fuzz(n, seed=0, sampler="moves", block=64, n_grad=0, progress=None):
         x = np.stack([accepted[r][1] for r in rows])
         pad = block - len(rows)
         xb = jnp.asarray(np.concatenate([x, np.repeat(x[-1:], pad, 0)]) if pad else x)
-        g = np.asarray(grads(xb, key, base))[:len(rows)]
+        values, jac = (np.asarray(a)[:len(rows)] for a in grads(xb, key, base))
         grad_checked += len(rows)
-        for r, gi in zip(rows, g):
-            if not np.all(np.isfinite(gi)):
-                defects.append(dict(draw=accepted[r][0], what=f"non-finite d(max pitch)/d{GRAD_PATHS}: {gi}"))
+        for r, vi, gi in zip(rows, values, jac):
+            # a metric that is NaN by definition (the exit time of a vehicle still aboard) has no slope
+            bad = [NAMES[k] for k in range(len(NAMES)) if np.isfinite(vi[k]) and not np.all(np.isfinite(gi[k]))]
+            if bad:
+                defects.append(dict(draw=accepted[r][0], what=f"non-finite d({', '.join(bad)})/d{GRAD_PATHS}"))
     return dict(n=n, seed=seed, sampler=sampler, refused=counts["refused"], accepted=counts["accepted"],
                 finite=finite, non_finite=counts["accepted"] - finite, flagged=flagged,
                 gradients_checked=grad_checked, refused_by=dict(refused_by.most_common()), defects=defects)

@@ -417,10 +417,8 @@ def _check_arrays(where, arrays):
     n_pitch = None
     for key, want in _SHAPES.items():
         a = arrays[key]
-        if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
-            raise WakeTableError(f"{where}: {key} holds {a.dtype} values; expected numbers")
-        if not np.all(np.isfinite(a)):
-            raise WakeTableError(f"{where}: {key} holds non-finite values")
+        if not np.issubdtype(a.dtype, np.number) or not np.all(np.isfinite(a)):
+            raise WakeTableError(f"{where}: {key} holds {a.dtype} values, not all finite numbers")
         ok = a.ndim == len(want)
         for size, w in zip(a.shape, want):
             if w == "P":
