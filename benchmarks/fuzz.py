@@ -13,11 +13,15 @@ would be; the accepted ones run together through the Monte Carlo's per-sample pr
 (`montecarlo.run_sample`, vmapped in blocks), so a few hundred cost one compilation.
 
 Counted: refused, by the field each refusal names; accepted; finite; flagged (no exit, no
-ignition peak); and defects:
+ignition peak, contact failed); and defects:
 - an exception other than `ScenarioError` while validating;
 - a refusal that names no field;
-- a finite run with a NaN metric that no flag explains (exit time without `exit_found`, any
-  other metric at all);
+- a finite run with a NaN metric that no flag explains (exit time without `exit_found`, the
+  ceiling clearance without `contact_held` False, any other metric at all);
+- a penetration beyond its limit without the flag: every finite run is flown again with its
+  samples saved (`simulate`), the overlap with each surface is measured at every sample
+  (`physics.penetration`), and a sample beyond its limit in a run whose `contact_held` is
+  True is a defect (the flag itself is reduced over every step inside the scan);
 - a finite run whose forward-mode gradient of any finite metric with respect to carrier pitch
   and drag area is not finite (on the first `n_grad` finite runs).
 """
@@ -35,7 +39,9 @@ import numpy as np
 
 import airlaunch_jax as aj
 from airlaunch_jax.model.dispersions import Dispersions, get_path, set_path
-from airlaunch_jax.montecarlo.program import BATCH_AXIS, run_sample
+from airlaunch_jax.montecarlo.program import BATCH_AXIS, TURBULENCE_SALT, run_sample
+from airlaunch_jax.physics import penetration
+from airlaunch_jax.physics.rotation import quat_to_matrix
 from airlaunch_jax.sim.metrics import NAMES
 
 PARTS = ("carrier", "hold", "vehicle", "aero", "chute", "turbulence")
@@ -113,8 +119,14 @@ def _program(paths):
         g0 = x[jnp.asarray([paths.index(p) for p in GRAD_PATHS])]
         jac, values = jax.jacfwd(metrics_of, has_aux=True)(g0)
         return values, jac
-    return (jax.jit(jax.vmap(one, in_axes=(0, None, None), axis_name=BATCH_AXIS)),
-            jax.jit(jax.vmap(grads, in_axes=(0, None, None), axis_name=BATCH_AXIS)))
+    def sampled(x, key, base):
+        """The largest overlap over its limit at the saved samples of the same flight."""
+        s = Dispersions({}).apply(base, {p: x[j] for j, p in enumerate(paths)})
+        tr = aj.simulate(s, jax.random.fold_in(key, TURBULENCE_SALT), axis_name=BATCH_AXIS)
+        ratio = jax.vmap(lambda pos, q: penetration.worst_ratio(pos, quat_to_matrix(q), s.vehicle, s.hold))
+        return jnp.max(ratio(tr.vehicle_position_m, tr.vehicle_quaternion))
+    vm = lambda f: jax.jit(jax.vmap(f, in_axes=(0, None, None), axis_name=BATCH_AXIS))
+    return vm(one), vm(grads), vm(sampled)
 
 
 def fuzz(n, seed=0, sampler="moves", block=64, n_grad=0, progress=None):
@@ -140,9 +152,10 @@ def fuzz(n, seed=0, sampler="moves", block=64, n_grad=0, progress=None):
             defects.append(dict(draw=i, what=detail))
         else:
             accepted.append((i, np.array([float(get_path(s, p)) for p in paths])))
-    one, grads = _program(paths)
+    one, grads, sampled = _program(paths)
     key = jax.random.key(seed)
-    finite = flagged = 0
+    finite = flagged = passed_through = 0
+    worst_held = 0.0
     grad_rows = []
     for lo in range(0, len(accepted), block):
         part = accepted[lo:lo + block]
@@ -150,15 +163,22 @@ def fuzz(n, seed=0, sampler="moves", block=64, n_grad=0, progress=None):
         pad = block - len(part)
         xb = jnp.asarray(np.concatenate([x, np.repeat(x[-1:], pad, 0)]) if pad else x)
         m = jax.tree_util.tree_map(lambda a: np.asarray(a)[:len(part)], one(xb, key, base))
+        deepest = np.asarray(sampled(xb, key, base))[:len(part)]
+        explained = {"exit_time_s": "exit_found", "min_ceiling_clearance_m": "contact_held"}
         for j, (i, _) in enumerate(part):
             if not m.finite[j]:
                 continue
             finite += 1
-            flagged += int(not m.exit_found[j] or not m.ignition_found[j])
+            flagged += int(not m.exit_found[j] or not m.ignition_found[j] or not m.contact_held[j])
+            passed_through += int(not m.contact_held[j])
             for name in NAMES:
                 v = getattr(m, name)[j]
-                if math.isnan(v) and not (name == "exit_time_s" and not m.exit_found[j]):
+                if math.isnan(v) and not (name in explained and not getattr(m, explained[name])[j]):
                     defects.append(dict(draw=i, what=f"finite run with {name} = NaN and no flag"))
+            if deepest[j] > 1.0 and m.contact_held[j]:
+                defects.append(dict(draw=i, what=f"overlap {deepest[j]:.3g} x its limit at a sample, "
+                                                  f"contact_held True"))
+            worst_held = max(worst_held, float(deepest[j])) if m.contact_held[j] else worst_held
             if len(grad_rows) < n_grad:
                 grad_rows.append(j + lo)
         if progress:
@@ -178,6 +198,7 @@ def fuzz(n, seed=0, sampler="moves", block=64, n_grad=0, progress=None):
                 defects.append(dict(draw=accepted[r][0], what=f"non-finite d({', '.join(bad)})/d{GRAD_PATHS}"))
     return dict(n=n, seed=seed, sampler=sampler, refused=counts["refused"], accepted=counts["accepted"],
                 finite=finite, non_finite=counts["accepted"] - finite, flagged=flagged,
+                passed_through=passed_through, worst_held_ratio=worst_held,
                 gradients_checked=grad_checked, refused_by=dict(refused_by.most_common()), defects=defects)
 
 
@@ -189,7 +210,9 @@ def report(c, seconds):
              "| count | value |", "|---|---:|",
              f"| refused by name | {c['refused']:,} |", f"| accepted | {c['accepted']:,} |",
              f"| finite | {c['finite']:,} |", f"| non-finite | {c['non_finite']:,} ({100 * share:.2f} % of accepted) |",
-             f"| flagged (no exit or no ignition peak) | {c['flagged']:,} |",
+             f"| flagged (no exit, no ignition peak or contact failed) | {c['flagged']:,} |",
+             f"| contact failed (`contact_held` False) | {c['passed_through']:,} |",
+             f"| deepest overlap of a held run, over its limit | {c['worst_held_ratio']:.3f} |",
              f"| gradients checked (finite runs) | {c['gradients_checked']:,} |",
              f"| defects | {len(c['defects'])} |", "", "Refusals by the field named:", "",
              "| field | refusals |", "|---|---:|"]

@@ -27,11 +27,11 @@ STATE = {"position": jnp.zeros(3), "quaternion": jnp.array([1.0, 0.0, 0.0, 0.0])
 _update = jax.jit(update_running)
 
 
-def obs(front, rate=0.1, pitch=0.2, altitude=9_000.0, separation=10.0, clearance=1.0):
+def obs(front, rate=0.1, pitch=0.2, altitude=9_000.0, separation=10.0, clearance=1.0, penetration=0.2):
     f = lambda x: jnp.asarray(x, dtype=jnp.float64)
     return Observables(pitch_raw_rad=f(pitch), pitch_rate_radps=f(rate), pallet_distance_m=f(0.0),
                        separation_m=f(separation), ceiling_clearance_m=f(clearance),
-                       altitude_m=f(altitude), cradle_front_x_m=f(front))
+                       altitude_m=f(altitude), cradle_front_x_m=f(front), penetration_ratio=f(penetration))
 
 
 def run(times, samples, state=STATE):

@@ -272,18 +272,22 @@ def test_bad_arguments_are_refused(kwargs, words):
 
 
 def test_verdicts_keep_and_fail_non_finite_and_peakless_samples():
+    """Samples: good; non-finite; no peak; ceiling too close; pitch past the window; through
+    a surface (its clearance NaN, `contact_held` False) though every other number passes."""
     c = SuccessCriteria()
-    m = {name: np.array([80.0, 80.0, 80.0, 80.0, 95.0]) for name in NAMES}
-    m["ignition_pitch_rate_dps"] = np.zeros(5)
-    m["min_ceiling_clearance_m"] = np.array([1.0, 1.0, 1.0, 0.05, 1.0])
-    m["ignition_separation_m"] = np.full(5, 200.0)
-    m["ignition_pitch_deg"] = np.array([80.0, np.nan, 80.0, 80.0, 95.0])
-    m["finite"] = np.array([True, False, True, True, True])
-    m["ignition_found"] = np.array([True, False, False, True, True])
-    assert c.success(m).tolist() == [True, False, False, False, False]
+    m = {name: np.array([80.0, 80.0, 80.0, 80.0, 95.0, 80.0]) for name in NAMES}
+    m["ignition_pitch_rate_dps"] = np.zeros(6)
+    m["min_ceiling_clearance_m"] = np.array([1.0, 1.0, 1.0, 0.05, 1.0, np.nan])
+    m["ignition_separation_m"] = np.full(6, 200.0)
+    m["ignition_pitch_deg"] = np.array([80.0, np.nan, 80.0, 80.0, 95.0, 80.0])
+    m["finite"] = np.array([True, False, True, True, True, True])
+    m["ignition_found"] = np.array([True, False, False, True, True, True])
+    m["contact_held"] = np.array([True, False, True, True, True, False])
+    assert c.success(m).tolist() == [True, False, False, False, False, False]
     passes = c.passes(m)
-    assert passes["ceiling clearance"].tolist() == [True, True, True, False, True]
-    assert passes["pitch in window"].tolist() == [True, False, True, True, False]
+    assert passes["ceiling clearance"].tolist() == [True, True, True, False, True, False]
+    assert passes["pitch in window"].tolist() == [True, False, True, True, False, True]
+    assert passes["contact held"].tolist() == [True, False, True, True, True, False]
 
 
 def test_result_statistics(reference):

@@ -76,7 +76,8 @@ class Objective:
 
 
 def loss(metrics, objective: Objective, carrier_altitude_m=None):
-    """Smooth loss of one run's metrics; finite for every run (a non-finite run gets 100).
+    """Smooth loss of one run's metrics; finite for every run (a non-finite run, or one that passed
+    through a surface, gets 100).
 
     pitch: ((p - target) / scale)^2 at the first pitch peak after exit; clearance and
     separation: squared shortfalls below their minimums, weighted; altitude: height lost
@@ -84,7 +85,7 @@ def loss(metrics, objective: Objective, carrier_altitude_m=None):
     of the span plus penalty * |rate| / rate scale, which vanishes as the peak reaches the
     end of the span, so the loss is continuous where a peak enters or leaves the span."""
     o = objective
-    ok = metrics.finite
+    ok = metrics.finite & metrics.contact_held       # a run through a surface is no extraction either
     safe = lambda x, v: jnp.where(ok, x, v)          # keep NaN out of both branches' gradients
     p = safe(metrics.ignition_pitch_deg, o.target_pitch_deg)
     rate = safe(metrics.ignition_pitch_rate_dps, 0.0)

@@ -42,6 +42,7 @@ class SuccessCriteria:
         with np.errstate(invalid="ignore"):
             return {
                 "finite": np.asarray(m["finite"], bool),
+                "contact held": np.asarray(m["contact_held"], bool),
                 "ignition found": np.asarray(m["ignition_found"], bool),
                 "pitch in window": (p >= self.pitch_min_deg) & (p <= self.pitch_max_deg),
                 "pitch rate at ignition": np.abs(np.asarray(m["ignition_pitch_rate_dps"]))
@@ -70,7 +71,10 @@ class SuccessCriteria:
         smooth_abs = lambda x: jnp.sqrt(x * x + 1.0e-4)
         terms = [1.0 - smooth_abs((m.ignition_pitch_deg - mid) / half),
                  1.0 - smooth_abs(m.ignition_pitch_rate_dps / self.max_ignition_rate_dps),
-                 (m.min_ceiling_clearance_m - self.min_clearance_m) / self.clearance_scale_m,
+                 # a vehicle that passed through a surface has no clearance (NaN): it fails by a
+                 # fixed unit, and no slope is read from it
+                 jnp.where(m.contact_held, (m.min_ceiling_clearance_m - self.min_clearance_m)
+                           / self.clearance_scale_m, -1.0),
                  (m.ignition_separation_m - self.min_separation_m) / self.min_separation_m]
         out = terms[0]
         for t in terms[1:]:

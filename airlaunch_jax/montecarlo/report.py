@@ -19,7 +19,8 @@ def report_markdown(result, dispersions, drivers=None, title="Monte Carlo") -> s
     lo, hi = result.success_interval
     n_ok = result.successes
     lines = [f"# {title}", "",
-             f"{result.n} samples, seed {result.seed}. Success: ignition found, run finite, ignition "
+             f"{result.n} samples, seed {result.seed}. Success: run finite, every contact held (no "
+             f"pass through a surface), ignition found, ignition "
              f"pitch in [{c.pitch_min_deg:g}, {c.pitch_max_deg:g}] deg, |pitch rate at ignition| <= "
              f"{c.max_ignition_rate_dps:g} deg/s, minimum ceiling clearance >= {c.min_clearance_m:g} m, "
              f"separation at ignition >= {c.min_separation_m:g} m.", "",

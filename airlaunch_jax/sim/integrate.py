@@ -181,6 +181,7 @@ class Running:
     max_pitch_rad: jax.Array
     max_pitch_rate_radps: jax.Array
     min_ceiling_clearance_m: jax.Array
+    max_penetration_ratio: jax.Array   # `physics.penetration.worst_ratio` over the steps
     finite: jax.Array
 
 
@@ -193,7 +194,8 @@ def start_running(obs: Observables) -> Running:
         ignition_pitch_rate_radps=f, ignition_altitude_m=f, ignition_separation_m=f,
         altitude_m=obs.altitude_m, separation_m=obs.separation_m,
         max_pitch_rad=obs.pitch_raw_rad, max_pitch_rate_radps=obs.pitch_rate_radps,
-        min_ceiling_clearance_m=obs.ceiling_clearance_m, finite=jnp.array(True))
+        min_ceiling_clearance_m=obs.ceiling_clearance_m, max_penetration_ratio=obs.penetration_ratio,
+        finite=jnp.array(True))
 
 
 def _lerp(a, b, frac):
@@ -226,6 +228,7 @@ def update_running(r: Running, obs: Observables, t, state) -> Running:
         max_pitch_rad=jnp.maximum(r.max_pitch_rad, pitch),
         max_pitch_rate_radps=jnp.maximum(r.max_pitch_rate_radps, rate),
         min_ceiling_clearance_m=jnp.minimum(r.min_ceiling_clearance_m, obs.ceiling_clearance_m),
+        max_penetration_ratio=jnp.maximum(r.max_penetration_ratio, obs.penetration_ratio),
         finite=finite)
 
 

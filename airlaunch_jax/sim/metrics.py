@@ -16,10 +16,12 @@ class Metrics:
     ignition_pitch_rate_dps: jax.Array
     ignition_altitude_m: jax.Array
     ignition_separation_m: jax.Array
-    min_ceiling_clearance_m: jax.Array  # negative = strike
+    min_ceiling_clearance_m: jax.Array  # negative = strike (NaN: the vehicle passed through a surface)
     ignition_found: jax.Array         # bool: False = no pitch peak before the end of the span
     finite: jax.Array                 # bool: False = the run went non-finite, values are NaN
     exit_found: jax.Array             # bool: False = the cradle never passed the sill (exit_time_s NaN)
+    contact_held: jax.Array           # bool: False = an overlap beyond its limit (`physics.penetration`):
+                                      # the vehicle passed through a surface (min_ceiling_clearance_m NaN)
 
     def as_dict(self):
         return {k: v for k, v in self.__dict__.items()}
@@ -28,7 +30,7 @@ class Metrics:
 NAMES = ("exit_time_s", "max_pitch_deg", "max_pitch_rate_dps", "ignition_time_s",
          "ignition_pitch_deg", "ignition_pitch_rate_dps", "ignition_altitude_m",
          "ignition_separation_m", "min_ceiling_clearance_m")
-FLAGS = ("ignition_found", "finite", "exit_found")   # the boolean fields of `Metrics`, in order
+FLAGS = ("ignition_found", "finite", "exit_found", "contact_held")   # the boolean fields of `Metrics`, in order
 
 
 def metrics(trajectory) -> Metrics:
@@ -42,6 +44,7 @@ def metrics_of_running(r) -> Metrics:
     at = lambda peak_value, end_value: jnp.where(found, peak_value, end_value)
     ok = r.finite
     clean = lambda x: jnp.where(ok, x, jnp.nan)
+    held = r.max_penetration_ratio <= 1.0
     return Metrics(
         exit_time_s=clean(r.exit_time_s),
         max_pitch_deg=clean(jnp.rad2deg(r.max_pitch_rad)),
@@ -51,10 +54,11 @@ def metrics_of_running(r) -> Metrics:
         ignition_pitch_rate_dps=clean(jnp.rad2deg(at(r.ignition_pitch_rate_radps, r.pitch_rate_radps))),
         ignition_altitude_m=clean(at(r.ignition_altitude_m, r.altitude_m)),
         ignition_separation_m=clean(at(r.ignition_separation_m, r.separation_m)),
-        min_ceiling_clearance_m=clean(r.min_ceiling_clearance_m),
+        min_ceiling_clearance_m=clean(jnp.where(held, r.min_ceiling_clearance_m, jnp.nan)),
         ignition_found=found & ok,
         finite=ok,
         exit_found=r.exited & ok,
+        contact_held=held & ok,
     )
 
 

@@ -4,7 +4,7 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
-from ..physics import contact, frames, vehicle_body
+from ..physics import contact, frames, penetration, vehicle_body
 from ..physics.rotation import cross, quat_to_matrix, rotate, stack
 
 
@@ -18,6 +18,7 @@ class Observables:
     ceiling_clearance_m: jax.Array  # smallest skin-to-ceiling gap (negative = strike)
     altitude_m: jax.Array           # CG altitude
     cradle_front_x_m: jax.Array     # carrier x of the cradle's forward end (exit when < 0)
+    penetration_ratio: jax.Array    # deepest overlap with a surface over its limit (> 1: passed through)
 
 
 def observe(state, initial_pos, scenario) -> Observables:
@@ -40,4 +41,5 @@ def observe(state, initial_pos, scenario) -> Observables:
         ceiling_clearance_m=contact.ceiling_clearance(pos, rot, v, scenario.hold),
         altitude_m=frames.altitude(pos, carrier),
         cradle_front_x_m=front[0],
+        penetration_ratio=penetration.worst_ratio(pos, rot, v, scenario.hold),
     )
