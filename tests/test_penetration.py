@@ -1,6 +1,7 @@
-"""The overlap with each surface against closed-form geometry, its limits against the static
-deflections they are built from, and the flag a run through a surface raises: clearance NaN,
-the Monte Carlo criterion failed, the optimiser's loss at its ceiling."""
+"""The overlap with each surface against closed-form geometry, its limits against the geometry
+they are built from, the validator's refusal of a floor or sill too soft to carry the vehicle,
+and the flag a run through a surface raises: clearance NaN, the Monte Carlo criterion failed,
+the optimiser's loss at its ceiling."""
 import dataclasses
 
 import jax
@@ -60,15 +61,35 @@ def test_ceiling_and_wall_depths_are_the_skins_reach_past_them():
     assert _depths(H.ceiling_aft_x_m - 0.5 * V.length_m - 1.0, 0.0, up)[2] < 0.0
 
 
-def test_limits_are_widths_plus_static_deflections_under_the_weight():
-    w = V.mass_kg * G0_MPS2
-    rail = V.cradle_fwd_m - V.cradle_aft_m
-    static = np.array([w / (2 * rail * H.floor_stiffness_npm2), w / (2 * H.sill_stiffness_npm),
-                       w / H.contact_stiffness_npm, w / H.contact_stiffness_npm])
-    want = penetration.PASS_THROUGH_WIDTHS * H.contact_smoothing_m + penetration.PASS_THROUGH_LOADS * static
+def test_limits_are_half_the_depth_where_each_contacts_geometry_ends():
+    geometric = np.array([V.cradle_height_m, H.sill_radius_m, R, R])
+    want = penetration.PASS_THROUGH_FRACTION * geometric + penetration.PASS_THROUGH_WIDTHS * H.contact_smoothing_m
     np.testing.assert_allclose(np.asarray(penetration.limits(V, H)), want, rtol=1e-12)
-    # the floor's static deflection is the sill's drop, which the contact model rests on
-    np.testing.assert_allclose(static[0], float(sill_drop(V, H)), rtol=1e-12)
+
+
+def test_the_validator_refuses_a_floor_or_sill_too_soft_to_carry_the_vehicle():
+    """At rest the end of a rail nearer an off-centre CG sinks W (1 + 6e/L) / (k' L) (e <= L/6)
+    or 2 W / (3 k' (L/2 - e)) (beyond): the floor's stiffness is refused just below the value
+    that puts it at the pass-through depth, accepted just above; the same for the sill, W / k."""
+    w = 0.5 * V.mass_kg * G0_MPS2
+    limit = np.asarray(penetration.limits(V, H))
+    for cg in (0.42, 0.46):          # e inside and outside the kern (L/6)
+        v = dataclasses.replace(V, cg_from_nozzle_fraction=cg)
+        rail = v.cradle_fwd_m - v.cradle_aft_m
+        e = abs(cg * v.length_m - 0.5 * (v.cradle_aft_m + v.cradle_fwd_m))
+        per_k = (1 + 6 * e / rail) / rail if e <= rail / 6 else 2 / (3 * (rail / 2 - e))
+        need = w * per_k / limit[0]
+        for factor, ok in ((1.01, True), (0.99, False)):
+            s = dataclasses.replace(S, vehicle=v, hold=dataclasses.replace(H, floor_stiffness_npm2=need * factor))
+            if ok:
+                aj.validate(s)
+            else:
+                with pytest.raises(aj.ScenarioError, match=r"hold\.floor_stiffness_npm2 = .*pass-through"):
+                    aj.validate(s)
+    need = w / limit[1]
+    aj.validate(dataclasses.replace(S, hold=dataclasses.replace(H, sill_stiffness_npm=1.01 * need)))
+    with pytest.raises(aj.ScenarioError, match=r"hold\.sill_stiffness_npm = .*allowed range \[2\.9"):
+        aj.validate(dataclasses.replace(S, hold=dataclasses.replace(H, sill_stiffness_npm=0.99 * need)))
 
 
 def _flight(scenario):
@@ -79,21 +100,24 @@ def _flight(scenario):
 
 @pytest.fixture(scope="module")
 def flights():
-    """The default flight, and one in a hold 1 m narrower than the vehicle (0.5 m into each
-    wall at the start: no validated scenario, a contact that cannot hold)."""
-    narrow = dataclasses.replace(S, hold=dataclasses.replace(H, width_m=2.0 * R - 1.0))
-    return _flight(S), _flight(narrow)
+    """The default flight; one on a floor too soft for it (k' = 3e4 N/m^2: 0.38 m at rest, past
+    the 0.2 m limit; the validator refuses it); one in a hold 1.4 m narrower than the vehicle
+    (0.7 m into each wall at the start, past the 0.55 m limit)."""
+    soft = dataclasses.replace(S, hold=dataclasses.replace(H, floor_stiffness_npm2=3.0e4))
+    narrow = dataclasses.replace(S, hold=dataclasses.replace(H, width_m=2.0 * R - 1.4))
+    return _flight(S), _flight(soft), _flight(narrow)
 
 
 def test_the_default_flight_holds_its_contacts(flights):
-    (r, m), _ = flights
+    (r, m), _, _ = flights
     assert bool(m.finite) and bool(m.contact_held)
-    assert 0.05 < float(r.max_penetration_ratio) < 1.0       # it rests on the floor, well inside its limit
+    assert 0.01 < float(r.max_penetration_ratio) < 0.1       # it rests on the floor, well inside its limit
     assert np.isfinite(float(m.min_ceiling_clearance_m))
 
 
-def test_a_flight_through_a_surface_is_flagged_and_reports_no_clearance(flights):
-    _, (r, m) = flights
+@pytest.mark.parametrize("which", [1, 2], ids=["soft floor", "narrow hold"])
+def test_a_flight_through_a_surface_is_flagged_and_reports_no_clearance(flights, which):
+    r, m = flights[which]
     assert bool(m.finite) and not bool(m.contact_held)
     assert float(r.max_penetration_ratio) > 1.0
     assert np.isnan(float(m.min_ceiling_clearance_m))          # not a clearance
@@ -107,7 +131,7 @@ def test_a_flight_through_a_surface_is_flagged_and_reports_no_clearance(flights)
 
 def test_the_margin_reads_no_slope_from_a_flight_through_a_surface(flights):
     """The failed run's margin is a constant in its clearance: its gradient is finite, zero."""
-    _, (_, m) = flights
+    _, (_, m), _ = flights
     g = jax.grad(lambda c: SuccessCriteria().margin(dataclasses.replace(m, min_ceiling_clearance_m=c)))(
         jnp.asarray(jnp.nan))
     assert float(g) == 0.0

@@ -11,7 +11,7 @@ import jax
 import numpy as np
 
 from ..physics.atmosphere import G0_MPS2, density
-from ..physics import parachute, vehicle_body
+from ..physics import parachute, penetration, vehicle_body
 from ..physics.riser import stiffness as riser_stiffness
 from .scenario import ChuteModel, Scenario
 
@@ -181,6 +181,40 @@ def _check_fit(scenario):
                 "the floor")
 
 
+def _check_support(scenario):
+    """The floor and the sill carry the vehicle at rest within their pass-through limits
+    (`physics.penetration.limits`): else the vehicle sinks through either before it moves.
+
+    Floor: a rigid rail on a Winkler foundation under a load W per rail at eccentricity e from
+    its centre presses its nearer end in by W (1 + 6e / L) / (k' L) while e <= L / 6, and by
+    2 W / (3 k' (L / 2 - e)) beyond, where its far end lifts off (the eccentrically loaded
+    footing: J. E. Bowles, Foundation Analysis and Design, 5th ed., 1996, ch. 4). Sill: the
+    whole weight on both rails' rollers, W / k_sill each, as the vehicle tips over it."""
+    v, h = scenario.vehicle, scenario.hold
+    fields = (v.mass_kg, v.length_m, v.diameter_m, v.cg_from_nozzle_fraction, v.cradle_aft_m, v.cradle_fwd_m,
+              v.cradle_height_m, h.floor_stiffness_npm2, h.sill_stiffness_npm, h.sill_radius_m, h.contact_smoothing_m)
+    if not _all_concrete(*fields) or any(np.ndim(x) for x in fields):
+        return
+    w = 0.5 * float(v.mass_kg) * G0_MPS2                      # per rail
+    rail = float(v.cradle_fwd_m) - float(v.cradle_aft_m)
+    e = abs(float(v.cg_from_nozzle_fraction) * float(v.length_m) - 0.5 * (float(v.cradle_aft_m) + float(v.cradle_fwd_m)))
+    per_k = (1.0 + 6.0 * e / rail) / rail if e <= rail / 6.0 else 2.0 / (3.0 * max(0.5 * rail - e, 1e-9))
+    # `penetration.limits` of the floor and the sill, in Python floats (no jnp while a caller traces)
+    floor_limit, sill_limit = (penetration.PASS_THROUGH_FRACTION * float(g)
+                               + penetration.PASS_THROUGH_WIDTHS * float(h.contact_smoothing_m)
+                               for g in (v.cradle_height_m, h.sill_radius_m))
+    for name, stiffness, per, limit, what in (
+            ("floor_stiffness_npm2", float(h.floor_stiffness_npm2), w * per_k, floor_limit,
+             "the cradle's end nearer the CG"),
+            ("sill_stiffness_npm", float(h.sill_stiffness_npm), w, sill_limit, "each rail on the sill roller")):
+        need = per / limit
+        if stiffness < need:
+            raise ScenarioError(
+                f"scenario.hold.{name} = {stiffness!r} is outside the allowed range [{need:.4g}, 1e+09]: under "
+                f"the vehicle's weight {what} would sink {per / stiffness:.4g} m, past the contact's "
+                f"pass-through depth of {limit:.4g} m (physics.penetration)")
+
+
 def validate(scenario):
     """Raise ScenarioError for the first concrete field outside its range."""
     if not isinstance(scenario, Scenario):
@@ -214,6 +248,7 @@ def validate(scenario):
                 f"range [{lo:.3g}, {hi:.3g}] for yaw_deg = {float(v.yaw_deg)!r}: the vehicle would start "
                 f"inside a side wall of the {float(h.width_m):g} m hold")
     _check_fit(scenario)
+    _check_support(scenario)
     try:
         rates = stable_rates(scenario)
     except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):

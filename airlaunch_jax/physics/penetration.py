@@ -2,31 +2,34 @@
 
 A penalty contact (`contact`) lets the bodies overlap by force / stiffness; that overlap is the
 model of the structures' compliance, millimetres under the vehicle's weight at the defaults.
-An overlap many times deeper than the contact's own compliance is no longer compliance: the
-vehicle has passed through the surface (a time step the contact cannot resolve, a contact
+An overlap of the size of the contact's own geometry is no longer compliance: the vehicle
+has passed through the surface (a time step the contact cannot resolve, a contact
 outside its blend window, a stiffness too soft for the load), and what follows is not an
 extraction. `depths` measures the overlap with every surface, geometrically and without the
 smoothing of the forces; `limits` is how deep each may go before the run is flagged
 (`Metrics.contact_held`).
 
-The limit of each surface is PASS_THROUGH_WIDTHS smoothing widths plus PASS_THROUGH_LOADS
-times its static deflection under the vehicle's whole weight (the load a contact carries at
-rest, as in `contact.sill_drop`; a suddenly applied load deflects a spring twice its static
-deflection, Timoshenko & Young, Vibration Problems in Engineering, ch. 1):
-- floor: weight / (2 rails x rail length x `floor_stiffness_npm2`);
-- sill: weight / (2 rails x `sill_stiffness_npm`), the whole vehicle tipping on the sill;
-- ceiling and walls: weight / `contact_stiffness_npm`, the whole weight on one body station
-  (a quasi-static bound on a skin contact).
-At the defaults that is 19.5 mm (floor), 22.0 mm (sill) and 0.33 m (skin) [est: the two
-factors are this project's choice, not measured].
+The limit of each surface is half the overlap at which its contact's geometry stops
+describing it, plus PASS_THROUGH_WIDTHS smoothing widths (so that it always lies beyond the
+smoothed onset):
+- floor: the cradle's height (deeper, the skin itself would be in the floor, a contact no
+  part of the model describes);
+- sill: the roller's radius (deeper, the rail is past the roller's axis, and the normal
+  pushes it on through);
+- ceiling and walls: the vehicle's radius (deeper, its axis is past the plane).
+At the defaults that is 0.204 m (floor), 0.054 m (sill) and 0.554 m (ceiling, walls). A
+limit scaled by the contacts' static deflections instead (5 widths plus 3 deflections under
+the weight: 19.5 mm on the floor) flagged 79 of 431 fuzzed draws, nearly all on the floor at
+a few centimetres, where an off-centre CG and a soft floor press a rail's end in by several
+mean deflections: compliance as the user's stiffness sets it, not a failure. The half is an
+estimate, this project's choice.
 """
 import jax.numpy as jnp
 
-from .atmosphere import G0_MPS2
 from . import vehicle_body
 
-PASS_THROUGH_WIDTHS = 5.0    # [est] smoothing widths of overlap always allowed
-PASS_THROUGH_LOADS = 3.0     # [est] static deflections under the whole weight allowed
+PASS_THROUGH_FRACTION = 0.5  # [est] of the overlap where each contact's geometry ends
+PASS_THROUGH_WIDTHS = 2.0    # [est] smoothing widths added, so the limit lies past the onset
 
 SURFACES = ("floor", "sill", "ceiling", "walls")
 
@@ -108,13 +111,9 @@ def depths(pos, rot, vehicle, hold):
 def limits(vehicle, hold):
     """How deep (m) each surface may be overlapped before the contact counts as failed, in
     `SURFACES` order (the module docstring says why)."""
-    weight = vehicle.mass_kg * G0_MPS2
-    x_aft, x_fwd, _, _ = vehicle_body.rail_ends(vehicle)
-    static = jnp.stack([weight / (2.0 * (x_fwd - x_aft) * hold.floor_stiffness_npm2),
-                        weight / (2.0 * hold.sill_stiffness_npm),
-                        weight / hold.contact_stiffness_npm,
-                        weight / hold.contact_stiffness_npm])
-    return PASS_THROUGH_WIDTHS * hold.contact_smoothing_m + PASS_THROUGH_LOADS * static
+    r = vehicle_body.radius(vehicle)
+    geometric = jnp.stack([vehicle.cradle_height_m + 0.0 * r, hold.sill_radius_m + 0.0 * r, r, r])
+    return PASS_THROUGH_FRACTION * geometric + PASS_THROUGH_WIDTHS * hold.contact_smoothing_m
 
 
 def worst_ratio(pos, rot, vehicle, hold):
