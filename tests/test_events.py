@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import airlaunch_jax as aj
-from airlaunch_jax.sim.integrate import start_running, update_running
+from airlaunch_jax.sim.integrate import hermite_peak, parabola_minimum, start_running, update_running
 from airlaunch_jax.sim.metrics import metrics
 from airlaunch_jax.sim.observe import Observables
 
@@ -105,26 +105,61 @@ def _exit_then(rates, pitches, altitudes, separations, dt=0.01):
     return run(list(np.arange(n) * dt), samples)
 
 
-def test_ignition_is_first_peak_after_exit_interpolated():
-    rates = [0.5, 0.6, 0.4, 0.1, -0.2, -0.4]
-    pitches = [0.10, 0.15, 0.20, 0.22, 0.215, 0.20]
-    altitudes = [9000.0, 8999.0, 8997.0, 8994.0, 8990.0, 8985.0]
-    separations = [5.0, 6.0, 7.5, 9.5, 12.0, 15.0]
-    r, history = _exit_then(rates, pitches, altitudes, separations)
+def _peak(p0, p1, w0, w1, h=0.01):
+    s, v, _ = hermite_peak(jnp.float64(p0), jnp.float64(p1), jnp.float64(w0), jnp.float64(w1), jnp.float64(h))
+    return float(s), float(v)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_hermite_peak_is_exact_for_a_cubic(seed):
+    """theta(t) = a + b t + c t^2 + d t^3 peaks inside [0, h]: its cubic Hermite interpolant is
+    itself, so the peak's time and value come out to rounding (the root of b + 2ct + 3dt^2)."""
+    rng = np.random.default_rng(seed)
+    h, t_star = 0.01, rng.uniform(0.1, 0.9) * 0.01
+    c = -rng.uniform(5.0, 50.0)                       # curvature at the peak (rad/s^2 / 2)
+    d = rng.uniform(-300.0, 300.0)
+    b = -(2 * c * t_star + 3 * d * t_star ** 2)         # theta'(t_star) = 0
+    a = rng.uniform(-1.0, 1.0)
+    theta = lambda x: a + b * x + c * x * x + d * x ** 3
+    rate = lambda x: b + 2 * c * x + 3 * d * x * x
+    assert rate(0.0) > 0.0 > rate(h)
+    s, v = _peak(theta(0.0), theta(h), rate(0.0), rate(h), h)
+    np.testing.assert_allclose(s * h, t_star, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(v, theta(t_star), rtol=0, atol=1e-13)
+    line = rate(0.0) / (rate(0.0) - rate(h))           # the straight line's estimate is off by h^2
+    assert abs(line * h - t_star) > 1e3 * abs(s * h - t_star) or abs(d) < 1.0
+
+
+def test_parabola_minimum_is_exact_for_a_parabola():
+    for t_star, curv, low in ((0.3, 2.0, -0.02), (-0.45, 50.0, 1.3), (0.0, 1e-3, 0.5)):
+        f = [curv * (x - t_star) ** 2 + low for x in (-1.0, 0.0, 1.0)]
+        np.testing.assert_allclose(float(parabola_minimum(*map(jnp.float64, f))), low, rtol=0, atol=1e-14)
+    assert float(parabola_minimum(jnp.float64(0.2), jnp.float64(0.2), jnp.float64(0.2))) == 0.2   # flat
+
+
+def test_ignition_is_first_peak_after_exit_located_on_the_cubic():
+    """A pitch history that is a cubic in time, sampled with its rate: the ignition is its peak,
+    to rounding; altitude and separation are interpolated at the same instant."""
+    dt, t_star, c, d = 0.01, 0.0337, -20.0, 150.0
+    b = -(2 * c * t_star + 3 * d * t_star ** 2)
+    times = np.arange(7) * dt
+    theta = 0.2 + b * times + c * times ** 2 + d * times ** 3
+    rates = b + 2 * c * times + 3 * d * times ** 2
+    altitudes = 9000.0 - 400.0 * times
+    separations = 5.0 + 300.0 * times
+    r, history = _exit_then(list(rates), list(theta), list(altitudes), list(separations))
     np.testing.assert_allclose(float(r.exit_time_s), 0.005, rtol=1e-12)
     assert not bool(history[3].ignited) and bool(history[4].ignited)
-    frac = 0.1 / (0.1 + 0.2)                            # rate 0.1 at t = 0.03, -0.2 at t = 0.04
-    np.testing.assert_allclose(float(r.ignition_time_s), lerp(0.03, 0.04, frac), rtol=1e-14)
-    np.testing.assert_allclose(float(r.ignition_pitch_rad), lerp(0.22, 0.215, frac), rtol=1e-14)
-    np.testing.assert_allclose(float(r.ignition_altitude_m), lerp(8994.0, 8990.0, frac), rtol=1e-14)
-    np.testing.assert_allclose(float(r.ignition_separation_m), lerp(9.5, 12.0, frac), rtol=1e-14)
-    assert abs(float(r.ignition_pitch_rate_radps)) < 1e-15
+    np.testing.assert_allclose(float(r.ignition_time_s), t_star, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(float(r.ignition_pitch_rad), 0.2 + b * t_star + c * t_star ** 2 + d * t_star ** 3,
+                               rtol=0, atol=1e-13)
+    np.testing.assert_allclose(float(r.ignition_altitude_m), 9000.0 - 400.0 * t_star, rtol=1e-13)
+    np.testing.assert_allclose(float(r.ignition_separation_m), 5.0 + 300.0 * t_star, rtol=1e-13)
+    assert abs(float(r.ignition_pitch_rate_radps)) < 1e-12       # the cubic's rate at its peak
     m = metrics(SimpleNamespace(running=r))
     assert bool(m.ignition_found)
-    np.testing.assert_allclose(float(m.ignition_time_s), lerp(0.03, 0.04, frac), rtol=1e-14)
-    np.testing.assert_allclose(float(m.ignition_pitch_deg), np.rad2deg(lerp(0.22, 0.215, frac)), rtol=1e-14)
-    np.testing.assert_allclose(float(m.ignition_altitude_m), lerp(8994.0, 8990.0, frac), rtol=1e-14)
-    np.testing.assert_allclose(float(m.ignition_separation_m), lerp(9.5, 12.0, frac), rtol=1e-14)
+    np.testing.assert_allclose(float(m.ignition_time_s), t_star, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(float(m.max_pitch_deg), float(m.ignition_pitch_deg), rtol=1e-14)
 
 
 def test_ignition_is_recorded_once():
@@ -132,9 +167,9 @@ def test_ignition_is_recorded_once():
     rates = [0.5, 0.2, -0.2, 0.3, -0.1, -0.2]
     pitches = [0.1, 0.12, 0.125, 0.13, 0.14, 0.13]
     r, _ = _exit_then(rates, pitches, [9000.0] * 6, [5.0] * 6)
-    frac = 0.2 / 0.4
-    np.testing.assert_allclose(float(r.ignition_time_s), lerp(0.01, 0.02, frac), rtol=1e-14)
-    np.testing.assert_allclose(float(r.ignition_pitch_rad), lerp(0.12, 0.125, frac), rtol=1e-14)
+    s, v = _peak(0.12, 0.125, 0.2, -0.2)
+    np.testing.assert_allclose(float(r.ignition_time_s), 0.01 + 0.01 * s, rtol=1e-14)
+    np.testing.assert_allclose(float(r.ignition_pitch_rad), v, rtol=1e-14)
 
 
 def test_peak_before_exit_is_ignored():
@@ -147,9 +182,9 @@ def test_peak_before_exit_is_ignored():
     r, history = run(times, [obs(x, rate=w, pitch=p) for x, w, p in zip(fronts, rates, pitches)])
     assert not any(bool(h.ignited) for h in history[:6])   # the first sign change: t = 0.01-0.02
     np.testing.assert_allclose(float(r.exit_time_s), 0.035, rtol=1e-12)
-    frac = 0.2 / 0.3
-    np.testing.assert_allclose(float(r.ignition_time_s), lerp(0.05, 0.06, frac), rtol=1e-14)
-    np.testing.assert_allclose(float(r.ignition_pitch_rad), lerp(0.12, 0.118, frac), rtol=1e-14)
+    s, v = _peak(0.12, 0.118, 0.2, -0.1)
+    np.testing.assert_allclose(float(r.ignition_time_s), 0.05 + 0.01 * s, rtol=1e-14)
+    np.testing.assert_allclose(float(r.ignition_pitch_rad), v, rtol=1e-14)
 
 
 def test_rate_falling_at_exit_waits_for_the_next_peak():
@@ -157,7 +192,8 @@ def test_rate_falling_at_exit_waits_for_the_next_peak():
     rates = [-0.1, -0.2, -0.1, 0.2, 0.1, -0.3]
     r, history = _exit_then(rates, [0.1] * 6, [9000.0] * 6, [5.0] * 6)
     assert not bool(history[3].ignited)
-    np.testing.assert_allclose(float(r.ignition_time_s), lerp(0.04, 0.05, 0.1 / 0.4), rtol=1e-14)
+    s, _ = _peak(0.1, 0.1, 0.1, -0.3)
+    np.testing.assert_allclose(float(r.ignition_time_s), 0.04 + 0.01 * s, rtol=1e-14)
 
 
 def test_ignition_pitch_uses_the_unwrapped_pitch():
@@ -165,8 +201,10 @@ def test_ignition_pitch_uses_the_unwrapped_pitch():
     rates = [0.5, 0.4, 0.3, -0.1]
     raw = [3.0, 3.1, 3.13, 3.16 - 2.0 * np.pi]
     r, _ = _exit_then(rates, raw, [9000.0] * 4, [5.0] * 4)
-    np.testing.assert_allclose(float(r.ignition_pitch_rad), lerp(3.13, 3.16, 0.75), rtol=1e-12)
-    np.testing.assert_allclose(float(r.max_pitch_rad), 3.16, rtol=1e-12)
+    _, v = _peak(3.13, 3.16, 0.3, -0.1)
+    np.testing.assert_allclose(float(r.ignition_pitch_rad), v, rtol=1e-12)
+    assert v > 3.16 - 1e-9
+    np.testing.assert_allclose(float(r.max_pitch_rad), v, rtol=1e-12)
 
 
 def test_metrics_without_a_peak_report_end_of_span_values():
@@ -191,9 +229,10 @@ def test_running_extremes_and_clearance():
     samples = [obs(0.3, rate=0.1, pitch=0.1, clearance=0.5), obs(0.2, rate=0.7, pitch=0.3, clearance=-0.02),
                obs(0.1, rate=0.2, pitch=0.25, clearance=0.1), obs(0.05, rate=0.1, pitch=0.2, clearance=0.3)]
     r, _ = run(times, samples)
-    assert float(r.max_pitch_rad) == pytest.approx(0.3, abs=1e-15)
+    assert float(r.max_pitch_rad) == pytest.approx(0.3, abs=1e-15)     # the rate never falls through 0
     assert float(r.max_pitch_rate_radps) == pytest.approx(0.7, abs=1e-15)
-    assert float(r.min_ceiling_clearance_m) == pytest.approx(-0.02, abs=1e-15)
+    # the clearance dips at the second sample: the parabola through 0.5, -0.02, 0.1
+    assert float(r.min_ceiling_clearance_m) == pytest.approx(-0.02 - 0.4 ** 2 / (8 * 0.64), abs=1e-15)
 
 
 def test_non_finite_state_is_flagged_and_metrics_are_nan():

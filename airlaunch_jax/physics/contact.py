@@ -116,6 +116,14 @@ def sill_drop(vehicle, hold):
 
 
 TIP_RISE_M = 0.02     # [est] height the skid tip rises over its length
+# [est] travel over which the skid's end lets go of the sill: its support (stiffness and
+# damping) fades from full to none over this length, centred on the tip's end. Without it the
+# rail, still pressed 1.2 mm into the sill as the tip ends (CG at 0.45), dropped 12.5 kN in
+# 0.25 ms, a fortieth of a 10 ms step: RK4 saw the release only at its stage times, and the
+# metrics came as a staircase in any input that moves the exit, whose treads were what the
+# derivative returned (benchmarks/gradient_map.py). 0.25 m is about 3 steps of travel at exit
+# (9 m/s); halving or doubling it moves the metrics less than halving the step does.
+TIP_FADE_M = 0.25
 
 
 def tip_length(tip_radius):
@@ -149,17 +157,21 @@ def sill_support(r: Rails, hold, drop=0.0, tip_radius=None):
         dist_t = safe_norm(vec_t)
         n_t = vec_t / dist_t[:, None]
         tip_pts = centre - tip_radius * n_t
-        # the tip rises TIP_RISE_M over its length and ends there (by then it has lifted the rail
-        # clear of the sill): the circle beyond it is not part of the rail
+        # the tip rises TIP_RISE_M over its length and ends there (by then it has usually lifted
+        # the rail clear of the sill): the circle beyond it is not part of the rail, so the tip's
+        # support fades out over TIP_FADE_M of travel centred on its end
         ahead = dot(tip_pts - (r.aft + r.length * r.axis[None, :]), r.axis)
-        beyond = 1.0 - step(tip_length(tip_radius) - ahead, _side_width(hold))
-        pen_t = rad + tip_radius - dist_t - beyond * TIP_RISE_M
+        fade = 1.0 - step(ahead - tip_length(tip_radius) - 0.5 * TIP_FADE_M, TIP_FADE_M)
+        pen_t = rad + tip_radius - dist_t
         on_tip = pen_t > pen
+        support = jnp.where(on_tip, fade, 1.0)
         pts = jnp.where(on_tip[:, None], tip_pts, pts)
         normals = jnp.where(on_tip[:, None], n_t, normals)
         u = pts[:, 1]
         pen = jnp.maximum(pen, pen_t)
-    across = compact_window(u, -0.5 * hold.width_m, 0.5 * hold.width_m, _side_width(hold))
+    else:
+        support = 1.0
+    across = compact_window(u, -0.5 * hold.width_m, 0.5 * hold.width_m, _side_width(hold)) * support
     s = hold.contact_smoothing_m
     k = hold.sill_stiffness_npm * across
     return Support(pts, normals, pen, k * onset(pen, s), k, hold.sill_damping_nspm * across)
@@ -332,11 +344,13 @@ GATE_MARGIN_M = 0.05   # slack beyond the bound on the step's travel (m); any po
 
 def reach(vehicle):
     """Bound on the distance from the CG to any point that can touch the hold: body ends,
-    skin, rails and their skid tips (m)."""
+    skin, rails and their skid tips, up to where the tip's support has faded out, half of
+    TIP_FADE_M past its end (a point of the tip's circle a along the rail has risen a^2 / 2r)."""
     x_aft, x_fwd, half_w, z_rail = vehicle_body.rail_ends(vehicle)
     along = jnp.maximum(-vehicle_body.nozzle_x(vehicle), vehicle_body.nose_x(vehicle))
     across = jnp.maximum(vehicle_body.radius(vehicle), jnp.sqrt(half_w ** 2 + z_rail ** 2))
-    return along + across + tip_length(vehicle.rail_tip_radius_m) + TIP_RISE_M
+    a = tip_length(vehicle.rail_tip_radius_m) + 0.5 * TIP_FADE_M
+    return along + across + a + a * a / (2.0 * vehicle.rail_tip_radius_m)
 
 
 def contact_gate(pos, rot, vel, omega_c, vehicle, hold, dt=0.0):
@@ -368,7 +382,7 @@ def contact_gate(pos, rot, vel, omega_c, vehicle, hold, dt=0.0):
     # sill: its own penetration now; the skid tip's circle centre sits tip_radius further out
     tip_r = vehicle.rail_tip_radius_m
     pen = sill_support(r, hold, sill_drop(vehicle, hold), tip_r).penetration
-    travel_tip = 1.5 * dt * (v_norm + w_norm * (r_max + tip_r)) + GATE_MARGIN_M + ws + s + TIP_RISE_M
+    travel_tip = 1.5 * dt * (v_norm + w_norm * (r_max + tip_r)) + GATE_MARGIN_M + ws + s
     sill = jnp.max(pen) + travel_tip > 0.0
     return Gate(floor | sill, skin)
 

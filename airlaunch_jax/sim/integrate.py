@@ -181,6 +181,8 @@ class Running:
     max_pitch_rad: jax.Array
     max_pitch_rate_radps: jax.Array
     min_ceiling_clearance_m: jax.Array
+    clearance_m: jax.Array             # the last two steps' ceiling clearance, for the parabola
+    clearance_before_m: jax.Array      # through a local minimum (`update_running`)
     max_penetration_ratio: jax.Array   # `physics.penetration.worst_ratio` over the steps
     finite: jax.Array
 
@@ -194,12 +196,44 @@ def start_running(obs: Observables) -> Running:
         ignition_pitch_rate_radps=f, ignition_altitude_m=f, ignition_separation_m=f,
         altitude_m=obs.altitude_m, separation_m=obs.separation_m,
         max_pitch_rad=obs.pitch_raw_rad, max_pitch_rate_radps=obs.pitch_rate_radps,
-        min_ceiling_clearance_m=obs.ceiling_clearance_m, max_penetration_ratio=obs.penetration_ratio,
+        min_ceiling_clearance_m=obs.ceiling_clearance_m, clearance_m=obs.ceiling_clearance_m,
+        clearance_before_m=obs.ceiling_clearance_m, max_penetration_ratio=obs.penetration_ratio,
         finite=jnp.array(True))
 
 
 def _lerp(a, b, frac):
     return a + frac * (b - a)
+
+
+def hermite_peak(p0, p1, w0, w1, h):
+    """Where in a step of length h the cubic Hermite interpolant of a quantity (values p0, p1,
+    rates w0 > 0 >= w1 at its ends) peaks: (fraction s of the step, value there, and the
+    cubic's rate there: zero up to rounding).
+
+    The peak of the cubic, O(h^4) accurate, not that of the straight line between the ends:
+    the line's peak lies a fraction of h^2 p'' below it, by an amount that changes as the peak
+    moves along the step grid, which made every peak metric a ripple of period one step in any
+    input (issue 26). The cubic's derivative a s^2 + b s + c (c = h w0 > 0, and a + b + c = h w1
+    <= 0) has exactly one root in [0, 1], s = 2c / (-b + sqrt(b^2 - 4ac)), the form that stays
+    exact as a -> 0 (Press et al., Numerical Recipes, 3rd ed., section 5.6)."""
+    hw0, hw1, d = h * w0, h * w1, p1 - p0
+    a = 3.0 * (hw0 + hw1) - 6.0 * d
+    b = 6.0 * d - 4.0 * hw0 - 2.0 * hw1
+    disc = b * b - 4.0 * a * hw0
+    root = jnp.sqrt(jnp.where(disc > 0.0, disc, 1.0)) * (disc > 0.0)
+    den = root - b
+    s = jnp.clip(2.0 * hw0 / jnp.where(den > 0.0, den, 1.0), 0.0, 1.0)
+    value = (p0 * (1.0 + 2.0 * s) * (1.0 - s) ** 2 + hw0 * s * (1.0 - s) ** 2
+             + p1 * s * s * (3.0 - 2.0 * s) - hw1 * s * s * (1.0 - s))
+    return s, value, ((a * s + b) * s + hw0) / h
+
+
+def parabola_minimum(f0, f1, f2):
+    """The minimum of the parabola through three equally spaced samples whose middle one is
+    the least: f1 - (f2 - f0)^2 / (8 (f0 - 2 f1 + f2)), never below f1 by more than an eighth
+    of the curvature term (so it stays finite when the samples are flat)."""
+    curv = f0 - 2.0 * f1 + f2
+    return f1 - (f2 - f0) ** 2 / (8.0 * jnp.where(curv > 0.0, curv, 1.0)) * (curv > 0.0)
 
 
 def update_running(r: Running, obs: Observables, t, state) -> Running:
@@ -211,23 +245,29 @@ def update_running(r: Running, obs: Observables, t, state) -> Running:
     frac_e = r.front_x_m / jnp.where(crossing, r.front_x_m - obs.cradle_front_x_m, 1.0)
     exit_time = jnp.where(crossing, r.t_s + frac_e * dt, r.exit_time_s)
     exited = r.exited | crossing
-    # ignition: first pitch peak after exit, pitch rate falling through zero
-    peak = r.exited & (r.pitch_rate_radps > 0.0) & (rate <= 0.0) & ~r.ignited
-    frac = r.pitch_rate_radps / jnp.where(peak, r.pitch_rate_radps - rate, 1.0)
+    # ignition: first pitch peak after exit, pitch rate falling through zero; the peak located
+    # on the cubic Hermite interpolant of the pitch through the step (`hermite_peak`)
+    local_max = (r.pitch_rate_radps > 0.0) & (rate <= 0.0)
+    peak = r.exited & local_max & ~r.ignited
+    frac, peak_pitch, peak_rate = hermite_peak(r.pitch_rad, pitch, r.pitch_rate_radps, rate, dt)
     pick = lambda new, old: jnp.where(peak, new, old)
+    # the least ceiling clearance: the samples, and the parabola through a local minimum
+    c0, c1, c2 = r.clearance_before_m, r.clearance_m, obs.ceiling_clearance_m
+    dip = jnp.where((c1 <= c0) & (c1 < c2), parabola_minimum(c0, c1, c2), c2)
     finite = r.finite & jnp.all(jnp.array([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(state)]))
     return Running(
         t_s=t, pitch_rad=pitch, pitch_rate_radps=rate, front_x_m=obs.cradle_front_x_m,
         exited=exited, exit_time_s=exit_time, ignited=r.ignited | peak,
         ignition_time_s=pick(_lerp(r.t_s, t, frac), r.ignition_time_s),
-        ignition_pitch_rad=pick(_lerp(r.pitch_rad, pitch, frac), r.ignition_pitch_rad),
-        ignition_pitch_rate_radps=pick(_lerp(r.pitch_rate_radps, rate, frac), r.ignition_pitch_rate_radps),
+        ignition_pitch_rad=pick(peak_pitch, r.ignition_pitch_rad),
+        ignition_pitch_rate_radps=pick(peak_rate, r.ignition_pitch_rate_radps),
         ignition_altitude_m=pick(_lerp(r.altitude_m, obs.altitude_m, frac), r.ignition_altitude_m),
         ignition_separation_m=pick(_lerp(r.separation_m, obs.separation_m, frac), r.ignition_separation_m),
         altitude_m=obs.altitude_m, separation_m=obs.separation_m,
-        max_pitch_rad=jnp.maximum(r.max_pitch_rad, pitch),
+        max_pitch_rad=jnp.maximum(r.max_pitch_rad, jnp.where(local_max, jnp.maximum(peak_pitch, pitch), pitch)),
         max_pitch_rate_radps=jnp.maximum(r.max_pitch_rate_radps, rate),
-        min_ceiling_clearance_m=jnp.minimum(r.min_ceiling_clearance_m, obs.ceiling_clearance_m),
+        min_ceiling_clearance_m=jnp.minimum(r.min_ceiling_clearance_m, jnp.minimum(dip, c2)),
+        clearance_m=c2, clearance_before_m=c1,
         max_penetration_ratio=jnp.maximum(r.max_penetration_ratio, obs.penetration_ratio),
         finite=finite)
 
