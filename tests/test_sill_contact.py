@@ -592,3 +592,33 @@ def test_sill_force_gradient_matches_central_differences_across_the_band(moving)
     # clear of the sill the force and its gradient are exactly zero
     g_clear = float(jax.grad(sill_force)(jnp.asarray(3.0 * S / np.cos(theta))))
     assert g_clear == 0.0 and float(sill_force(jnp.asarray(3.0 * S / np.cos(theta)))) == 0.0
+
+
+def test_the_skid_tips_support_fades_over_its_end():
+    """A level rail whose skid tip rides over the sill: where the tip meets the sill, `ahead`
+    of the rail's end (computed here from the circle's geometry), its stiffness is full up to
+    TIP_FADE_M / 2 before the tip's end, none from TIP_FADE_M / 2 after, and the C1 step
+    1 - smoothstep between; the penetration is the circle's, R + R_t - distance."""
+    r_t, w = V.rail_tip_radius_m, contact.TIP_FADE_M
+    drop = float(contact.sill_drop(V, H))
+    z_axis = -(R + drop)
+    z = -drop - 0.05                         # the rail's bottom 5 cm below the sill's top: always pressed
+    length = 10.0
+    end_tip = float(np.sqrt(2.0 * r_t * contact.TIP_RISE_M))
+    seen = []
+    for x_e in np.linspace(-(end_tip + w), -0.2, 41):
+        aft = np.array([[x_e - length, 0.5, z], [x_e - length, -0.5, z]])
+        rails = contact.Rails(jnp.asarray(aft), jnp.array([1.0, 0.0, 0.0]), jnp.array([0.0, 0.0, 1.0]),
+                              jnp.asarray(length))
+        sup = contact.sill_support(rails, H, drop, r_t)
+        centre = np.array([x_e, 0.0, z + r_t])
+        to_axis = np.array([centre[0], centre[2] - z_axis])
+        dist = np.hypot(*to_axis)
+        tip_x = centre[0] - r_t * to_axis[0] / dist
+        ahead = tip_x - x_e
+        u = np.clip((ahead - (end_tip - 0.5 * w)) / w, 0.0, 1.0)
+        fade = 1.0 - u * u * (3.0 - 2.0 * u)
+        np.testing.assert_allclose(np.asarray(sup.stiffness), K_SILL * fade, rtol=1e-12, atol=1e-6)
+        np.testing.assert_allclose(np.asarray(sup.penetration), R + r_t - dist, rtol=0, atol=1e-12)
+        seen.append(fade)
+    assert 1.0 in seen and 0.0 in seen and sum(0.0 < f < 1.0 for f in seen) >= 5   # the scan spans the fade
