@@ -357,11 +357,12 @@ def test_drivers_gradient_matches_finite_differences(known, tmp_path):
     rows = failure_drivers(KNOWN_BASE, CA, known, n_grad=3, chunk_size=3)
     (row,) = rows
     assert row["path"] == "chute.drag_area_m2" and row["n_gradients"] == 3
-    # central differences of the margin of the same three samples. The step is small: the
-    # ignition pitch carries a ripple of a few thousandths of a degree on a 1e-3 m^2 scale
-    # (the local slope differs from the secant's over 0.01 m^2), and the pathwise derivative
-    # is the local one; steps of 1e-5 to 1e-7 agree with it to 1e-5.
-    h = 1e-6
+    # central differences of the margin of the same three samples, at 1e-4 m^2. The step once
+    # had to be 1e-6: the skid tip's abrupt end made the ignition pitch a staircase on a 1e-3
+    # m^2 scale, whose treads the pathwise derivative followed. With the end faded (issue 26)
+    # the slope is smooth at 1e-4 (measured: the three samples' differences within 4e-5 of
+    # their pathwise values), while at 1e-6 the float32 margin's rounding scatters them by 0.3 %.
+    h = 1e-4
     margin = jax.jit(lambda v, i, seed: WINDOW_ONLY.margin(run_sample(KNOWN_BASE, CA, {"chute.drag_area_m2": v},
                                                                       sample_key(seed, i))))
 
