@@ -256,14 +256,14 @@ CENTRES = (5.0, 6.0)
 
 def _events(pitch_deg):
     s = dataclasses.replace(BASE, carrier=dataclasses.replace(BASE.carrier, pitch_deg=pitch_deg))
-    m = aj.metrics(aj.simulate(s))
+    m = aj.metrics(aj.simulate(s, axis_name="p"))
     return m.exit_time_s, m.ignition_time_s, m.ignition_found
 
 
 @pytest.fixture(scope="module")
 def events_near_pitches():
     pitches = np.array([[c - H_DEG, c, c + H_DEG] for c in CENTRES])
-    exit_t, ign_t, found = jax.jit(jax.vmap(_events))(jnp.asarray(pitches.reshape(-1)))
+    exit_t, ign_t, found = jax.jit(jax.vmap(_events, axis_name="p"))(jnp.asarray(pitches.reshape(-1)))
     return (np.asarray(exit_t).reshape(pitches.shape), np.asarray(ign_t).reshape(pitches.shape),
             np.asarray(found).reshape(pitches.shape))
 

@@ -51,33 +51,63 @@ def test_clearance_derivative_is_the_secant(scan):
     np.testing.assert_allclose(d, secant, rtol=0.02)
 
 
-def test_the_tip_fade_width_moves_metrics_less_than_their_noise(monkeypatch):
+def test_max_pitch_derivative_is_the_trend_at_every_scan_point(scan):
+    """Forward mode at the scan's points against the scan's least-squares slope: within 5 %
+    (the secant over 0.032 deg), where a step of 10 ms with no sub-steps on the sill gave
+    -1.62 to -1.11 against -1.39, up to 20 % off (results/gradient_map.md)."""
+    trend = np.polyfit(PITCHES, scan[:, 0], 1)[0]
+    d = np.asarray(jax.jit(jax.vmap(jax.jacfwd(lambda p: _metrics(p, "p")[0]), axis_name="p"))(jnp.asarray(PITCHES)))
+    np.testing.assert_allclose(d, trend, rtol=0.05)
+
+
+def _run(cases):
+    """Every metric but the ignition pitch rate (zero at a peak) for each case, one batch."""
+    from airlaunch_jax.sim.metrics import NAMES
+    names = [n for n in NAMES if n != "ignition_pitch_rate_dps"]
+    batch = jax.tree_util.tree_map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *cases)
+    m = jax.jit(jax.vmap(lambda s: metrics_of_running(run_to_end(s, jax.random.key(0), axis_name="c")),
+                         axis_name="c"))(batch)
+    return names, np.stack([np.asarray(getattr(m, n)) for n in names], 1)
+
+
+AT = dataclasses.replace(BASE, carrier=dataclasses.replace(BASE.carrier, pitch_deg=4.08))
+
+
+@pytest.fixture(scope="module")
+def noise():
+    """The metrics at AT (row 0) and with the carrier pitch or the drag area moved by 1 %."""
+    cases = [AT]
+    for part, name in (("carrier", "pitch_deg"), ("chute", "drag_area_m2")):
+        for f in (0.99, 1.01):
+            obj = getattr(AT, part)
+            cases.append(dataclasses.replace(AT, **{part: dataclasses.replace(obj, **{name: f * getattr(obj, name)})}))
+    names, values = _run(cases)
+    spread = np.ptp(values, axis=0)
+    assert np.all(spread > 0)
+    return names, values, spread
+
+
+def test_the_tip_fade_width_moves_metrics_less_than_their_noise(monkeypatch, noise):
     """Where the fade acts (the scan's configuration, pitch 4.08 deg): halving or doubling
     `contact.TIP_FADE_M` moves every metric less than moving the carrier pitch or the drag area
     by 1 % does. (At the default CG the rail lifts clear before the tip's end: no effect.)"""
     from airlaunch_jax.physics import contact
-    from airlaunch_jax.sim.metrics import NAMES
-    names = [n for n in NAMES if n != "ignition_pitch_rate_dps"]
-
-    def run(cases):
-        batch = jax.tree_util.tree_map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *cases)
-        m = jax.jit(jax.vmap(lambda s: metrics_of_running(run_to_end(s, jax.random.key(0)))))(batch)
-        return np.stack([np.asarray(getattr(m, n)) for n in names], 1)
-
-    at = dataclasses.replace(BASE, carrier=dataclasses.replace(BASE.carrier, pitch_deg=4.08))
-    noise_cases = [at]
-    for part, name in (("carrier", "pitch_deg"), ("chute", "drag_area_m2")):
-        for f in (0.99, 1.01):
-            obj = getattr(at, part)
-            noise_cases.append(dataclasses.replace(at, **{part: dataclasses.replace(obj, **{name: f * getattr(obj, name)})}))
-    noise = run(noise_cases)
+    names, values, spread = noise
     moved = []
     for factor in (0.5, 2.0):
         monkeypatch.setattr(contact, "TIP_FADE_M", factor * 0.25)
-        moved.append(run([at])[0])
+        moved.append(_run([AT])[1][0])
     monkeypatch.undo()
     assert contact.TIP_FADE_M == 0.25
-    spread = np.ptp(noise, axis=0)
-    assert np.all(spread > 0)
-    shift = np.max(np.abs(np.array(moved) - noise[0]), axis=0)
+    shift = np.max(np.abs(np.array(moved) - values[0]), axis=0)
+    assert np.all(shift < spread), dict(zip(names, zip(shift, spread)))
+
+
+def test_the_sub_step_count_halved_and_doubled_moves_metrics_less_than_their_noise(noise):
+    """`sim.sill_substeps` is a numerical knob: 2 or 8 sub-steps instead of 4 on the sill move
+    every metric less than 1 % input changes do."""
+    names, values, spread = noise
+    assert AT.sim.sill_substeps == 4
+    moved = [_run([dataclasses.replace(AT, sim=dataclasses.replace(AT.sim, sill_substeps=n))])[1][0] for n in (2, 8)]
+    shift = np.max(np.abs(np.array(moved) - values[0]), axis=0)
     assert np.all(shift < spread), dict(zip(names, zip(shift, spread)))

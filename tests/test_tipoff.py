@@ -115,7 +115,7 @@ def knob_and_noise_runs():
     for c in cases:
         aj.validate(c)
     batch = jax.tree_util.tree_map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *cases)
-    m = jax.jit(jax.vmap(lambda sc: aj.metrics(aj.simulate(sc))))(batch)
+    m = jax.jit(jax.vmap(lambda sc: aj.metrics(aj.simulate(sc, axis_name="b")), axis_name="b"))(batch)
     values = {n: np.asarray(getattr(m, n), float) for n in NAMES}
     k = len(knobbed)
     return ({n: x[0] for n, x in values.items()}, {n: x[1:1 + k] for n, x in values.items()},

@@ -190,6 +190,8 @@ class Sim:
                          static=True)
     duration_s: float = _param(12.0, 0.01, 120.0, "12 s of flight", lo_open=True, static=True)
     output_interval_s: float = _param(0.02, 1.0e-5, 10.0, "saved samples", lo_open=True, static=True)
+    sill_substeps: int = _param(4, 1, 64, "RK4 sub-steps while a rail's end is on the sill: "
+                                "tests/test_gradient_fidelity.py, results/gradient_map.md", static=True)
 
 
 @_pytree

@@ -227,6 +227,10 @@ def validate(scenario):
             concrete = False
             continue
         _check_range(path, value, meta)
+    for path, value in (("scenario.vehicle.body_stations", scenario.vehicle.body_stations),
+                        ("scenario.sim.sill_substeps", scenario.sim.sill_substeps)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+            raise ScenarioError(f"{path} = {value!r}: expected a whole number (it fixes the program's loops)")
     _check_wake(scenario)
     v = scenario.vehicle
     if _all_concrete(v.cradle_aft_m, v.cradle_fwd_m, v.length_m):

@@ -387,6 +387,34 @@ def contact_gate(pos, rot, vel, omega_c, vehicle, hold, dt=0.0):
     return Gate(floor | sill, skin)
 
 
+# [est, measured] how far ahead of the rail's straight end the sub-stepped phase begins: over
+# its last metre the floor lets go of the rail as the vehicle tips about the sill. The ripple of
+# max pitch over the design box (rms about a line over 0.048 deg of carrier pitch, median of 24
+# points, `benchmarks.gradient_map`'s map) was 7.7e-5 deg with no lead, 2.0e-5 with 0.5 m,
+# 1.3e-5 with 1 m and 1.3e-5 with 2 m.
+SUBSTEP_LEAD_M = 1.0
+
+
+def rail_end_on_sill(pos, rot, vel, omega_c, vehicle, hold, dt):
+    """Whether a rail's end (the last of its straight bottom, its skid tip and the tip's fade)
+    may press on the sill within the coming step: where the sill's support changes over a few
+    millimetres of travel, the phase that `sim.integrate` resolves in sub-steps.
+
+    A rail counts where its point nearest the sill lies within SUBSTEP_LEAD_M plus one step's
+    travel (1.5 dt times that point's speed, plus two blend widths) of the straight bottom's
+    forward end or beyond it, and its penetration is within one step's approach (1.5 dt times
+    the normal speed, plus two blend widths) of the contact's onset. Not a bound on the force
+    (`contact_gate` is that): a choice of where to refine the step."""
+    r = rails(pos, rot, vehicle)
+    sup = sill_support(r, hold, sill_drop(vehicle, hold), vehicle.rail_tip_radius_m)
+    v_pt = vel[None, :] + cross(jnp.broadcast_to(omega_c, sup.points.shape), sup.points - pos[None, :])
+    band = 2.0 * hold.contact_smoothing_m
+    slide = 1.5 * dt * safe_norm(v_pt) + band + SUBSTEP_LEAD_M   # along the rail
+    close = 1.5 * dt * jnp.abs(dot(v_pt, sup.normals)) + band     # towards the sill
+    along = dot(sup.points - r.aft, jnp.broadcast_to(r.axis, sup.points.shape))
+    return jnp.any((along > r.length - slide) & (sup.penetration + close > 0.0))
+
+
 def sill_gap(pos, rot, vehicle, hold):
     """Smallest distance (m) from either rail to the sill's surface (negative = pressed in)."""
     sup = sill_support(rails(pos, rot, vehicle), hold, sill_drop(vehicle, hold), vehicle.rail_tip_radius_m)

@@ -4,6 +4,9 @@ Classic RK4 (e.g. Hairer, Norsett and Wanner, Solving ODEs I, II.1): fourth orde
 the stiffest modes bounded by validation (omega dt <= 1) inside its stability limit
 (|omega dt| < 2.8). The quaternions are renormalised after each step.
 
+While a rail's end is on the sill the step is taken as `sim.sill_substeps` RK4 sub-steps
+(`advance`): the sill's support changes there over millimetres of travel.
+
 The running reductions see every step: crossing times are located by linear interpolation
 inside the step where a signal changes sign, so they vary continuously with the parameters
 (differentiable almost everywhere).
@@ -148,6 +151,50 @@ def rk4_step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, op
     return step(state, t, dt, initial_pos, scenario, gusts, axis_name, options=options)[0]
 
 
+def advance(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, options=None, substeps=1):
+    """One step of the flight from t to t + dt: `rk4_step`, or, while a rail's end is on the
+    sill (`contact.rail_end_on_sill`), `substeps` RK4 steps of dt / substeps.
+
+    Why: the skid tip rolls through the sill contact's onset band, a couple of millimetres,
+    within one or two 10 ms steps, and its C1 blends act on RK4 like kinks there. The error
+    they leave changes as the exit slides along the step grid, a ripple of period one step in
+    every metric after exit whose slope the derivative returned (docs/physics.md, section 12,
+    "Gradient fidelity"). Sub-steps resolve that phase, a few tens of steps, in time.
+
+    How: one loop of `substeps` iterations around one traced RK4 step (so the program holds
+    the model once, as `step` does), of length dt / substeps when the phase is on, else of
+    dt in the first iteration with the others skipped (`lax.cond`). The choice is each
+    member's own, from its state at t, so a flight is the same alone or in any batch. Under
+    `jax.vmap` with `axis_name`, an iteration runs where any member needs it, the others
+    keeping their state (a select); without it every iteration runs for every member, which
+    costs `substeps` steps a step. Gusts are interpolated linearly across the sub-steps."""
+    if substeps == 1:
+        return rk4_step(state, t, dt, initial_pos, scenario, gusts, axis_name, options)
+    if gusts is None:
+        z = jnp.zeros(3, dtype=state.vehicle.position_m.dtype)
+        gusts = (z, z)
+    g0, g1 = gusts
+    vs = state.vehicle
+    rot, omega_c = vehicle_frame(vs)
+    fine = contact.rail_end_on_sill(vs.position_m, rot, vs.velocity_mps, omega_c, scenario.vehicle,
+                                    scenario.hold, dt)
+    runs = jnp.where(fine, substeps, 1)                   # iterations that step
+    frac = 1.0 / runs.astype(g0.dtype)
+
+    def one(j, st):
+        active = j < runs
+        anyone = active if axis_name is None else jax.lax.pmax(active.astype(jnp.int32), axis_name) > 0
+        a, b = j * frac, (j + 1) * frac
+        h = jnp.where(active, dt * frac, 0.0)            # a member at rest here steps by zero
+
+        def go(st_):
+            new = rk4_step(st_, t + j * dt * frac, h, initial_pos, scenario,
+                           (g0 + a * (g1 - g0), g0 + b * (g1 - g0)), axis_name, options)
+            return jax.tree_util.tree_map(lambda n, o: jnp.where(active, n, o), new, st_)
+        return jax.lax.cond(anyone, go, lambda st_: st_, st)
+    return jax.lax.fori_loop(0, substeps, one, state)
+
+
 def _renormalise(state):
     def fix(b):
         if b is None:
@@ -283,11 +330,13 @@ def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, rem
     sample's scan (`jax.checkpoint`), so reverse mode recomputes its steps instead of storing
     them (n_samples ~ sqrt(steps) makes its memory grow as the square root of the steps).
     axis_name: the name of an enclosing `vmap` axis, for batch-wide contact gates (`step`).
-    options: as in `step` (and `Options.step_unroll` for the step loop).
+    options: as in `step` (and `Options.step_unroll` for the step loop). Each step is an
+    `advance`, with `scenario.sim.sill_substeps` sub-steps while a rail's end is on the sill.
 
     The equations of motion are traced once (inside `step`); the saved tension comes from the
     riser alone (`riser_tension`)."""
     opts = options_or_default(options)
+    substeps = scenario.sim.sill_substeps
     initial_pos = state0.vehicle.position_m
     obs0 = observe(state0, initial_pos, scenario)
     run0 = start_running(obs0)
@@ -302,7 +351,7 @@ def integrate(state0, scenario, n_samples, steps_per_sample, dt, gusts=None, rem
     def one_step(carry, g1):
         state, run, _, i, g0 = carry
         t = i * dt
-        state = rk4_step(state, t, dt, initial_pos, scenario, (g0, g1), axis_name, opts)
+        state = advance(state, t, dt, initial_pos, scenario, (g0, g1), axis_name, opts, substeps)
         obs = observe(state, initial_pos, scenario)
         run = update_running(run, obs, (i + 1) * dt, state)
         return (state, run, obs, i + 1, g1), None
