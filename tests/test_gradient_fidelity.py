@@ -1,7 +1,9 @@
 """The derivative is the slope of the trend where the exit moves: a fine carrier-pitch scan at
 CG 0.45 (where the skid tip's end once released the rail within a fortieth of a step, and the
-maximum pitch came as a staircase whose treads were what forward mode returned), and the
-least ceiling clearance's derivative against the scan's secant. The full map over the design
+maximum pitch came as a staircase whose treads were what forward mode returned, and where a
+10 ms step with no sub-steps on the sill left a ripple of period one step), the least ceiling
+clearance's derivative against the scan's secant, and the numerical knobs of that phase (the
+tip's fade, the sub-step count) halved and doubled. The full map over the design
 box is `python -m benchmarks.gradient_map` (results/gradient_map.md)."""
 import dataclasses
 
@@ -43,21 +45,25 @@ def test_max_pitch_falls_along_its_trend_without_steps(scan):
     np.testing.assert_allclose(np.diff(y), trend * STEP_DEG, rtol=0, atol=0.25 * abs(trend) * STEP_DEG)
 
 
-def test_clearance_derivative_is_the_secant(scan):
-    centre = PITCHES[4]
-    d = float(jax.jit(jax.jacfwd(lambda p: _metrics(p)[1]))(jnp.asarray(centre)))
+@pytest.fixture(scope="module")
+def slopes():
+    """Forward mode of both metrics at every scan point: one program."""
+    return np.asarray(jax.jit(jax.vmap(jax.jacfwd(lambda p: _metrics(p, "p")), axis_name="p"))(jnp.asarray(PITCHES)))
+
+
+def test_clearance_derivative_is_the_secant(scan, slopes):
+    d = slopes[4, 1]
     secant = (scan[-1, 1] - scan[0, 1]) / (PITCHES[-1] - PITCHES[0])
     assert abs(secant) > 1e-3
     np.testing.assert_allclose(d, secant, rtol=0.02)
 
 
-def test_max_pitch_derivative_is_the_trend_at_every_scan_point(scan):
+def test_max_pitch_derivative_is_the_trend_at_every_scan_point(scan, slopes):
     """Forward mode at the scan's points against the scan's least-squares slope: within 5 %
     (the secant over 0.032 deg), where a step of 10 ms with no sub-steps on the sill gave
     -1.62 to -1.11 against -1.39, up to 20 % off (results/gradient_map.md)."""
     trend = np.polyfit(PITCHES, scan[:, 0], 1)[0]
-    d = np.asarray(jax.jit(jax.vmap(jax.jacfwd(lambda p: _metrics(p, "p")[0]), axis_name="p"))(jnp.asarray(PITCHES)))
-    np.testing.assert_allclose(d, trend, rtol=0.05)
+    np.testing.assert_allclose(slopes[:, 0], trend, rtol=0.05)
 
 
 def _run(cases):
