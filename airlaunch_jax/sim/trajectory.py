@@ -157,7 +157,9 @@ def simulate(scenario, key=None, axis_name=None, options=None) -> "Trajectory":
 
     axis_name: under `jax.vmap(..., axis_name=name)`, that name: each step then decides for
     the whole batch whether contact needs evaluating, and a batch that has left the hold skips
-    it (without it a vmapped step evaluates both branches). The results are the same.
+    it, and a sub-step on the sill runs only where a member needs it (`integrate.advance`).
+    Without it a vmapped step evaluates both contact branches and all `sim.sill_substeps`
+    sub-steps for every member, at several times the cost. The results are the same.
 
     options: an `Options` (how the program is compiled; None: the default)."""
     validate(scenario)
