@@ -27,11 +27,13 @@ STATE = {"position": jnp.zeros(3), "quaternion": jnp.array([1.0, 0.0, 0.0, 0.0])
 _update = jax.jit(update_running)
 
 
-def obs(front, rate=0.1, pitch=0.2, altitude=9_000.0, separation=10.0, clearance=1.0, penetration=0.2):
+def obs(front, rate=0.1, pitch=0.2, altitude=9_000.0, separation=10.0, clearance=1.0, penetration=0.2,
+        climb=0.0, separating=0.0):
     f = lambda x: jnp.asarray(x, dtype=jnp.float64)
     return Observables(pitch_raw_rad=f(pitch), pitch_rate_radps=f(rate), pallet_distance_m=f(0.0),
-                       separation_m=f(separation), ceiling_clearance_m=f(clearance),
-                       altitude_m=f(altitude), cradle_front_x_m=f(front), penetration_ratio=f(penetration))
+                       separation_m=f(separation), separation_rate_mps=f(separating),
+                       ceiling_clearance_m=f(clearance), altitude_m=f(altitude), climb_rate_mps=f(climb),
+                       cradle_front_x_m=f(front), penetration_ratio=f(penetration))
 
 
 def run(times, samples, state=STATE):
@@ -96,12 +98,14 @@ def test_an_exit_is_flagged_found():
 
 # ------------------------------------------------------------------------------- ignition
 
-def _exit_then(rates, pitches, altitudes, separations, dt=0.01):
+def _exit_then(rates, pitches, altitudes, separations, dt=0.01, climbs=None, separating=None):
     """Cradle out in the first step (front 0.1 -> -0.1), then the given rate history."""
     n = len(rates)
     fronts = [0.1] + [-0.1 * i for i in range(1, n)]
-    samples = [obs(x, rate=w, pitch=p, altitude=a, separation=s)
-               for x, w, p, a, s in zip(fronts, rates, pitches, altitudes, separations)]
+    climbs = [0.0] * n if climbs is None else climbs
+    separating = [0.0] * n if separating is None else separating
+    samples = [obs(x, rate=w, pitch=p, altitude=a, separation=s, climb=c, separating=v)
+               for x, w, p, a, s, c, v in zip(fronts, rates, pitches, altitudes, separations, climbs, separating)]
     return run(list(np.arange(n) * dt), samples)
 
 
@@ -139,22 +143,30 @@ def test_parabola_minimum_is_exact_for_a_parabola():
 
 def test_ignition_is_first_peak_after_exit_located_on_the_cubic():
     """A pitch history that is a cubic in time, sampled with its rate: the ignition is its peak,
-    to rounding; altitude and separation are interpolated at the same instant."""
+    to rounding; altitude and separation, cubics too, are read at the same instant on their own
+    cubic Hermite interpolants, to rounding (the straight line between the step's ends would be
+    off by an eighth of their curvature times the step squared, millimetres here)."""
     dt, t_star, c, d = 0.01, 0.0337, -20.0, 150.0
     b = -(2 * c * t_star + 3 * d * t_star ** 2)
     times = np.arange(7) * dt
     theta = 0.2 + b * times + c * times ** 2 + d * times ** 3
     rates = b + 2 * c * times + 3 * d * times ** 2
-    altitudes = 9000.0 - 400.0 * times
-    separations = 5.0 + 300.0 * times
-    r, history = _exit_then(list(rates), list(theta), list(altitudes), list(separations))
+    alt = lambda x: 9000.0 - 400.0 * x - 40.0 * x ** 2 + 90.0 * x ** 3
+    sep = lambda x: 5.0 + 300.0 * x + 60.0 * x ** 2 - 70.0 * x ** 3
+    r, history = _exit_then(list(rates), list(theta), list(alt(times)), list(sep(times)),
+                            climbs=list(-400.0 - 80.0 * times + 270.0 * times ** 2),
+                            separating=list(300.0 + 120.0 * times - 210.0 * times ** 2))
     np.testing.assert_allclose(float(r.exit_time_s), 0.005, rtol=1e-12)
     assert not bool(history[3].ignited) and bool(history[4].ignited)
     np.testing.assert_allclose(float(r.ignition_time_s), t_star, rtol=0, atol=1e-12)
     np.testing.assert_allclose(float(r.ignition_pitch_rad), 0.2 + b * t_star + c * t_star ** 2 + d * t_star ** 3,
                                rtol=0, atol=1e-13)
-    np.testing.assert_allclose(float(r.ignition_altitude_m), 9000.0 - 400.0 * t_star, rtol=1e-13)
-    np.testing.assert_allclose(float(r.ignition_separation_m), 5.0 + 300.0 * t_star, rtol=1e-13)
+    np.testing.assert_allclose(float(r.ignition_altitude_m), alt(t_star), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(float(r.ignition_separation_m), sep(t_star), rtol=0, atol=1e-12)
+    s = t_star / dt - 3.0                                # the straight line between the ends
+    for f, got in ((alt, r.ignition_altitude_m), (sep, r.ignition_separation_m)):
+        line = f(0.03) + s * (f(0.04) - f(0.03))
+        assert abs(line - f(t_star)) > 1e-4 > 1e3 * abs(float(got) - f(t_star))
     assert abs(float(r.ignition_pitch_rate_radps)) < 1e-12       # the cubic's rate at its peak
     m = metrics(SimpleNamespace(running=r))
     assert bool(m.ignition_found)

@@ -622,3 +622,37 @@ def test_the_skid_tips_support_fades_over_its_end():
         np.testing.assert_allclose(np.asarray(sup.penetration), R + r_t - dist, rtol=0, atol=1e-12)
         seen.append(fade)
     assert 1.0 in seen and 0.0 in seen and sum(0.0 < f < 1.0 for f in seen) >= 5   # the scan spans the fade
+
+
+def _tip_normal_slope(x_e, dtype):
+    """d(normal_x)/d(x_e) of the sill contact for a level rail whose forward end sits at x_e (the
+    sill's axis at x = 0), 2 mm pressed, its aft end 14 m away as in flight: 0 on the straight
+    bottom (x_e > 0), about 1 / (R + R_t) on the skid tip (x_e < 0)."""
+    r_t = jnp.asarray(V.rail_tip_radius_m, dtype)
+    drop = float(contact.sill_drop(V, H))
+    z = -drop - 2.0e-3
+    hold = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype) if isinstance(x, float) else x, H)
+
+    def normal_x(x):
+        aft = jnp.stack([jnp.stack([x - 14.0, jnp.asarray(0.5, dtype), jnp.asarray(z, dtype)]),
+                         jnp.stack([x - 14.0, jnp.asarray(-0.5, dtype), jnp.asarray(z, dtype)])])
+        rails = contact.Rails(aft, jnp.array([1.0, 0.0, 0.0], dtype), jnp.array([0.0, 0.0, 1.0], dtype),
+                              jnp.asarray(14.0, dtype))
+        return contact.sill_support(rails, hold, jnp.asarray(drop, dtype), r_t).normals[0, 0]
+    return float(jax.jacfwd(normal_x)(jnp.asarray(x_e, dtype)))
+
+
+@pytest.mark.parametrize("x_e", [-8e-3, -3e-3, -1e-3, -3e-4, 3e-4, 1e-3, 3e-3, 8e-3])
+def test_the_skid_tip_takes_over_exactly_at_the_rails_end_in_float32(x_e):
+    """The straight bottom hands over to the skid tip where the tip's contact point passes the
+    bottom's end. Within millimetres of the end the two penetrations differ only by x^2 / 2R_t
+    (2e-6 m at 9 mm), below float32's rounding of the tip's, a difference of 20 m lengths: chosen
+    by comparing them, float32 picked either branch at random there, and with it the slope of the
+    contact normal (0 on the bottom, 1 / (R + R_t) on the tip), which set the forward-mode
+    derivative of every metric percents off float64's. Chosen by the point's place, float32 and
+    float64 take the same branch to the tenth of a millimetre."""
+    slope64 = _tip_normal_slope(x_e, jnp.float64)
+    slope32 = _tip_normal_slope(x_e, jnp.float32)
+    expect = 0.0 if x_e > 0 else 1.0 / (R + float(V.rail_tip_radius_m))
+    assert abs(slope64 - expect) <= 1e-3 * abs(1.0 / (R + float(V.rail_tip_radius_m)))
+    assert abs(slope32 - slope64) <= 1e-2 * abs(1.0 / (R + float(V.rail_tip_radius_m))), (slope32, slope64)

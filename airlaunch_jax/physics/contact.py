@@ -163,12 +163,18 @@ def sill_support(r: Rails, hold, drop=0.0, tip_radius=None):
         ahead = dot(tip_pts - (r.aft + r.length * r.axis[None, :]), r.axis)
         fade = 1.0 - step(ahead - tip_length(tip_radius) - 0.5 * TIP_FADE_M, TIP_FADE_M)
         pen_t = rad + tip_radius - dist_t
-        on_tip = pen_t > pen
+        # the tip is the deeper of the two exactly where its point lies beyond the bottom's end
+        # (the arc is tangent to the bottom there and curves up into the vehicle). Asked as
+        # pen_t > pen, the two penetrations part only as x^2 / 2R a distance x from the end:
+        # in float32 (pen_t a difference of 20 m lengths, rounded to 2e-6 m) the branch then
+        # flipped at random over +-9 mm of travel, and with it the force's Jacobian, so the
+        # forward-mode derivative came out percents off float64's.
+        on_tip = ahead > 0.0
         support = jnp.where(on_tip, fade, 1.0)
         pts = jnp.where(on_tip[:, None], tip_pts, pts)
         normals = jnp.where(on_tip[:, None], n_t, normals)
         u = pts[:, 1]
-        pen = jnp.maximum(pen, pen_t)
+        pen = jnp.where(on_tip, pen_t, pen)
     else:
         support = 1.0
     across = compact_window(u, -0.5 * hold.width_m, 0.5 * hold.width_m, _side_width(hold)) * support

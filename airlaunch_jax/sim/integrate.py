@@ -224,7 +224,9 @@ class Running:
     ignition_altitude_m: jax.Array
     ignition_separation_m: jax.Array
     altitude_m: jax.Array
-    separation_m: jax.Array
+    climb_rate_mps: jax.Array          # the last step's altitude and separation rates, for the
+    separation_m: jax.Array            # cubic through the ignition step (`update_running`)
+    separation_rate_mps: jax.Array
     max_pitch_rad: jax.Array
     max_pitch_rate_radps: jax.Array
     min_ceiling_clearance_m: jax.Array
@@ -241,7 +243,8 @@ def start_running(obs: Observables) -> Running:
         front_x_m=obs.cradle_front_x_m, exited=jnp.array(False), exit_time_s=f + jnp.nan,
         ignited=jnp.array(False), ignition_time_s=f, ignition_pitch_rad=f,
         ignition_pitch_rate_radps=f, ignition_altitude_m=f, ignition_separation_m=f,
-        altitude_m=obs.altitude_m, separation_m=obs.separation_m,
+        altitude_m=obs.altitude_m, climb_rate_mps=obs.climb_rate_mps,
+        separation_m=obs.separation_m, separation_rate_mps=obs.separation_rate_mps,
         max_pitch_rad=obs.pitch_raw_rad, max_pitch_rate_radps=obs.pitch_rate_radps,
         min_ceiling_clearance_m=obs.ceiling_clearance_m, clearance_m=obs.ceiling_clearance_m,
         clearance_before_m=obs.ceiling_clearance_m, max_penetration_ratio=obs.penetration_ratio,
@@ -270,9 +273,18 @@ def hermite_peak(p0, p1, w0, w1, h):
     root = jnp.sqrt(jnp.where(disc > 0.0, disc, 1.0)) * (disc > 0.0)
     den = root - b
     s = jnp.clip(2.0 * hw0 / jnp.where(den > 0.0, den, 1.0), 0.0, 1.0)
-    value = (p0 * (1.0 + 2.0 * s) * (1.0 - s) ** 2 + hw0 * s * (1.0 - s) ** 2
-             + p1 * s * s * (3.0 - 2.0 * s) - hw1 * s * s * (1.0 - s))
-    return s, value, ((a * s + b) * s + hw0) / h
+    return s, hermite(p0, p1, hw0, hw1, s), ((a * s + b) * s + hw0) / h
+
+
+def hermite(p0, p1, hw0, hw1, s):
+    """The cubic Hermite interpolant at fraction s of a step, from the values p0, p1 at its ends
+    and the rates times the step's length, hw0 and hw1 (e.g. Burden & Faires, Numerical
+    Analysis, 9th ed., section 3.4). Exact for cubics, and C1 from one step to the next: a
+    quantity read at an event inside a step (`update_running`) then has a continuous
+    derivative as the event crosses a step's end, where the straight line between the ends
+    breaks its slope by the quantity's second derivative times the step."""
+    return (p0 * (1.0 + 2.0 * s) * (1.0 - s) ** 2 + hw0 * s * (1.0 - s) ** 2
+            + p1 * s * s * (3.0 - 2.0 * s) - hw1 * s * s * (1.0 - s))
 
 
 def parabola_minimum(f0, f1, f2):
@@ -308,9 +320,12 @@ def update_running(r: Running, obs: Observables, t, state) -> Running:
         ignition_time_s=pick(_lerp(r.t_s, t, frac), r.ignition_time_s),
         ignition_pitch_rad=pick(peak_pitch, r.ignition_pitch_rad),
         ignition_pitch_rate_radps=pick(peak_rate, r.ignition_pitch_rate_radps),
-        ignition_altitude_m=pick(_lerp(r.altitude_m, obs.altitude_m, frac), r.ignition_altitude_m),
-        ignition_separation_m=pick(_lerp(r.separation_m, obs.separation_m, frac), r.ignition_separation_m),
-        altitude_m=obs.altitude_m, separation_m=obs.separation_m,
+        ignition_altitude_m=pick(hermite(r.altitude_m, obs.altitude_m, dt * r.climb_rate_mps,
+                                         dt * obs.climb_rate_mps, frac), r.ignition_altitude_m),
+        ignition_separation_m=pick(hermite(r.separation_m, obs.separation_m, dt * r.separation_rate_mps,
+                                           dt * obs.separation_rate_mps, frac), r.ignition_separation_m),
+        altitude_m=obs.altitude_m, climb_rate_mps=obs.climb_rate_mps,
+        separation_m=obs.separation_m, separation_rate_mps=obs.separation_rate_mps,
         max_pitch_rad=jnp.maximum(r.max_pitch_rad, jnp.where(local_max, jnp.maximum(peak_pitch, pitch), pitch)),
         max_pitch_rate_radps=jnp.maximum(r.max_pitch_rate_radps, rate),
         min_ceiling_clearance_m=jnp.minimum(r.min_ceiling_clearance_m, jnp.minimum(dip, c2)),

@@ -15,8 +15,10 @@ class Observables:
     pitch_rate_radps: jax.Array
     pallet_distance_m: jax.Array    # CG travel aft along the floor since t = 0
     separation_m: jax.Array         # CG to the sill line
+    separation_rate_mps: jax.Array  # its rate of change
     ceiling_clearance_m: jax.Array  # smallest skin-to-ceiling gap (negative = strike)
     altitude_m: jax.Array           # CG altitude
+    climb_rate_mps: jax.Array       # its rate of change (the carrier flies level, uniformly)
     cradle_front_x_m: jax.Array     # carrier x of the cradle's forward end (exit when < 0)
     penetration_ratio: jax.Array    # deepest overlap with a surface over its limit (> 1: passed through)
 
@@ -32,14 +34,17 @@ def observe(state, initial_pos, scenario) -> Observables:
     pitch_rate = (fwd * nose_dot_w[2] - up * nose_dot_w[0]) / (fwd * fwd + up * up + 1e-12)
     x_aft, x_fwd, _, z_rail = vehicle_body.rail_ends(v)
     front = vs.position_m + rotate(rot, stack([x_fwd, 0.0 * x_fwd, z_rail], 0))
-    pos = vs.position_m
+    pos, vel = vs.position_m, vs.velocity_mps
+    separation = jnp.sqrt(pos[0] ** 2 + pos[2] ** 2)
     return Observables(
         pitch_raw_rad=pitch,
         pitch_rate_radps=pitch_rate,
         pallet_distance_m=initial_pos[0] - pos[0],
-        separation_m=jnp.sqrt(pos[0] ** 2 + pos[2] ** 2),
+        separation_m=separation,
+        separation_rate_mps=(pos[0] * vel[0] + pos[2] * vel[2]) / jnp.maximum(separation, 1e-9),
         ceiling_clearance_m=contact.ceiling_clearance(pos, rot, v, scenario.hold),
         altitude_m=frames.altitude(pos, carrier),
+        climb_rate_mps=rotate(to_world, vel)[2],
         cradle_front_x_m=front[0],
         penetration_ratio=penetration.worst_ratio(pos, rot, v, scenario.hold),
     )
