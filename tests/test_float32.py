@@ -10,12 +10,15 @@ that second compile: its primal metrics are the same run.)
 
 Tolerances. Measured float32 - float64 differences (CPU, this baseline) are rounding-sized: at
 most 3e-4 deg on the angles, 7e-5 deg/s on the rates, 3e-6 s on the times, 3.5e-4 m on altitude
-and separation (one float32 ulp of 9.8 km is 1e-3 m) and 2e-7 m on the ceiling clearance; the
-Jacobian agrees to 2e-4 relative. The bounds below sit about 100 times above that and well
-inside what the metrics are read to: 0.02 deg, 0.05 deg/s, 2 ms (a fifth of a step), 5 cm and
-1 mm; 1 % on the derivatives. A float32 defect of the usual kinds (a position of tens of metres
-losing the millimetres the contacts live on, a sum over the 1200 steps drifting, a
-cancellation in the canopy's added-mass terms) moves these by far more.
+and separation (one float32 ulp of 9.8 km is 1e-3 m) and 2e-7 m on the ceiling clearance.
+The bounds below sit about 100 times above that and well inside what the metrics are read
+to: 0.02 deg, 0.05 deg/s, 2 ms (a fifth of a step), 5 cm and 1 mm. The Jacobian agrees to
+8e-4 relative here (ignition pitch against carrier pitch) and within 4e-3 at points 1e-5 to
+2e-3 deg away, a rounding scatter that the 1 % bound on the derivatives covers about twice.
+It once scattered by 3 %, while the skid tip's branch was chosen by comparing two depths that
+float32 cannot tell apart (tests/test_sill_contact.py). A float32 defect of the usual kinds
+(a position of tens of metres losing the millimetres the contacts live on, a sum over the
+1200 steps drifting, a cancellation in the canopy's added-mass terms) moves these by far more.
 """
 import json
 import os
