@@ -154,7 +154,10 @@ def test_step_is_public_and_its_tension_is_the_riser_tension():
     # vmap over states and a derivative through a step
     xs = jax.tree_util.tree_map(lambda a: jnp.stack([a, a]), x0)
     out, _ = jax.jit(jax.vmap(lambda x: al.step(x, 0.0, dt, ip, s)))(xs)
-    np.testing.assert_array_equal(np.asarray(out.vehicle.position_m[1]), np.asarray(x1.vehicle.position_m))
+    # to a femtometre: the lateral coordinate is rounding (1.7e-21 m here), and two programs fused
+    # differently round it differently (1.3e-34 m apart, measured)
+    np.testing.assert_allclose(np.asarray(out.vehicle.position_m[1]), np.asarray(x1.vehicle.position_m),
+                               rtol=0.0, atol=1e-15)
 
     def moved(vx):
         v = x0.vehicle.velocity_mps.at[0].set(vx)

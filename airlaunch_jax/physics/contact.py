@@ -116,14 +116,11 @@ def sill_drop(vehicle, hold):
 
 
 TIP_RISE_M = 0.02     # [est] height the skid tip rises over its length
-# [est] travel over which the skid's end lets go of the sill: its support (stiffness and
-# damping) fades from full to none over this length, centred on the tip's end. Without it the
-# rail, still pressed 1.2 mm into the sill as the tip ends (CG at 0.45), dropped 12.5 kN in
-# 0.25 ms, a fortieth of a 10 ms step: RK4 saw the release only at its stage times, and the
-# metrics came as a staircase in any input that moves the exit, whose treads were what the
-# derivative returned (benchmarks/gradient_map.py). 0.25 m is about 3 steps of travel at exit
-# (9 m/s); halving or doubling it moves the metrics less than halving the step does.
+# [est] travel over which the skid's end lets go of the sill, its support fading from full to
+# none, centred on the tip's end: about 3 steps of travel at exit (9 m/s). Ended at once, the
+# release took 0.25 ms and the metrics came as a staircase (docs/physics.md section 5).
 TIP_FADE_M = 0.25
+TIE_M = 1.0e-4     # [est] 50 float32 roundings of the tip's 20 m lengths
 
 
 def tip_length(tip_radius):
@@ -163,13 +160,10 @@ def sill_support(r: Rails, hold, drop=0.0, tip_radius=None):
         ahead = dot(tip_pts - (r.aft + r.length * r.axis[None, :]), r.axis)
         fade = 1.0 - step(ahead - tip_length(tip_radius) - 0.5 * TIP_FADE_M, TIP_FADE_M)
         pen_t = rad + tip_radius - dist_t
-        # the tip is the deeper of the two exactly where its point lies beyond the bottom's end
-        # (the arc is tangent to the bottom there and curves up into the vehicle). Asked as
-        # pen_t > pen, the two penetrations part only as x^2 / 2R a distance x from the end:
-        # in float32 (pen_t a difference of 20 m lengths, rounded to 2e-6 m) the branch then
-        # flipped at random over +-9 mm of travel, and with it the force's Jacobian, so the
-        # forward-mode derivative came out percents off float64's.
-        on_tip = ahead > 0.0
+        # the deeper of the two; within 0.1 mm of a tie (the tip's point within 6 cm of the end,
+        # where they part as x^2/2R, below float32's rounding of pen_t) by where the tip's point
+        # lies, so float32 takes float64's branch (docs/physics.md section 5)
+        on_tip = jnp.where(jnp.abs(pen_t - pen) < TIE_M, ahead > 0.0, pen_t > pen)
         support = jnp.where(on_tip, fade, 1.0)
         pts = jnp.where(on_tip[:, None], tip_pts, pts)
         normals = jnp.where(on_tip[:, None], n_t, normals)
