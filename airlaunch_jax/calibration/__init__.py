@@ -1,0 +1,1 @@
+"""Calibration: observed drops in (`experiments`), the posterior of the model's unknowns out (`fit`)."""
