@@ -18,6 +18,8 @@ from .sim.state import BodyState, State, initial_state
 from .model.validation import ScenarioError, validate
 from .physics.wake import wake_velocity
 from .physics.wake_field import FittedWake
+from .calibration.experiments import Experiment, ExperimentError, Series, Statement, load_experiments
+from .calibration.fit import Calibration, calibrate
 from .wake.fit import (FitReport, WakeTable, WakeTableError, fit_wake, load_fitted_wake, load_wake_table,
                        save_fitted_wake)
 
@@ -29,4 +31,5 @@ __all__ = ["Aero", "Carrier", "Chute", "ChuteModel", "Hold", "Scenario", "Sim", 
            "monte_carlo", "MonteCarloResult", "SuccessCriteria", "failure_drivers",
            "Objective", "OptimiseError", "Optimum", "loss", "optimise",
            "wake_velocity", "FittedWake", "FitReport", "WakeTable", "WakeTableError", "fit_wake",
-           "load_fitted_wake", "load_wake_table", "save_fitted_wake", "Options", "OptionsError"]
+           "load_fitted_wake", "load_wake_table", "save_fitted_wake", "Options", "OptionsError",
+           "Experiment", "ExperimentError", "Series", "Statement", "load_experiments", "Calibration", "calibrate"]

@@ -70,16 +70,16 @@ class Series:
         for name, arr in (("times_s", t), ("values", y), ("std", s)):
             bad = np.flatnonzero(~np.isfinite(arr))
             if bad.size:
-                raise ExperimentError(f"{where} ({channel}).{name}[{bad[0]}] = {arr[bad[0]]!r}: "
+                raise ExperimentError(f"{where} ({channel}).{name}[{bad[0]}] = {float(arr[bad[0]])!r}: "
                                       "expected a finite number")
         step = np.flatnonzero(np.diff(t) <= 0.0)
         if step.size:
             i = step[0] + 1
-            raise ExperimentError(f"{where} ({channel}).times_s[{i}] = {t[i]!r} does not increase "
-                                  f"(the point before is at {t[i - 1]!r})")
+            raise ExperimentError(f"{where} ({channel}).times_s[{i}] = {float(t[i])!r} does not increase "
+                                  f"(the point before is at {float(t[i - 1])!r})")
         low = np.flatnonzero(s <= 0.0)
         if low.size:
-            raise ExperimentError(f"{where} ({channel}).std[{low[0]}] = {s[low[0]]!r}: must be > 0")
+            raise ExperimentError(f"{where} ({channel}).std[{low[0]}] = {float(s[low[0]])!r}: must be > 0")
         for name, value in (("channel", channel), ("times_s", t), ("values", y), ("std", s)):
             object.__setattr__(self, name, value)
 
@@ -194,7 +194,7 @@ def check_experiments(experiments, scenario, calibrated=()):
             raise ExperimentError(f"{where}: {err}") from None
         for s in e.series:
             if s.times_s[0] < 0.0 or s.times_s[-1] > span:
-                bad = s.times_s[0] if s.times_s[0] < 0.0 else s.times_s[-1]
+                bad = float(s.times_s[0] if s.times_s[0] < 0.0 else s.times_s[-1])
                 raise ExperimentError(f"{where}, series {s.channel}: time {bad!r} s is outside the simulated "
                                       f"span [0, {span:g}] s (scenario.sim.duration_s)")
 

@@ -22,6 +22,7 @@ The simulation is compiled once (`model.value_and_jacobian`) and the solver reac
 host callback whose derivative is the Jacobian computed beside the residuals, so the solver's
 own loop is compiled without the flight inside it.
 """
+import contextlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -102,6 +103,20 @@ class Calibration:
         return rng.multivariate_normal(self.u, self.covariance_u, size=n, method="eigh")
 
 
+@contextlib.contextmanager
+def float64_everywhere():
+    """Double precision for the calibration, in every thread: the solver calls the model back from
+    a thread of its own, where a thread-local `jax.enable_x64` context does not reach, so the
+    global setting is switched on for the call and restored after it."""
+    before = jax.config.jax_enable_x64
+    jax.config.update("jax_enable_x64", True)
+    try:
+        with jax_float64():
+            yield
+    finally:
+        jax.config.update("jax_enable_x64", before)
+
+
 class _Host:
     """The compiled residuals and Jacobian, called from the solver; keeps the last point's
     (r, J), shows progress and records the history."""
@@ -115,11 +130,12 @@ class _Host:
         u = np.asarray(u, dtype=np.float64)
         if self.last is not None and np.array_equal(self.last[0], u):
             return self.last[1], self.last[2]
-        r, J = _m.value_and_jacobian(jnp.asarray(u), self.base, self.data, self.layout)
-        r, J = np.asarray(r), np.asarray(J)
+        with jax_float64():
+            r, J = _m.value_and_jacobian(jnp.asarray(u), self.base, self.data, self.layout)
+            r, J = np.asarray(r), np.asarray(J)
+            values = {p: float(from_standard(d, jnp.float64(u[i])))
+                      for i, (p, d) in enumerate(zip(self.layout.paths, self.layout.priors))}
         self.last = (u.copy(), r, J)
-        values = {p: float(from_standard(d, u[i])) for i, (p, d) in enumerate(zip(self.layout.paths,
-                                                                                   self.layout.priors))}
         cost = 0.5 * float(r @ r)
         self.history.append({"cost": cost, "values": values})
         if self.progress:
@@ -183,7 +199,7 @@ def calibrate(scenario, priors, experiments, *, max_steps=40, rtol=1e-6, atol=1e
         raise DispersionError(f"start: {sorted(unknown)[0]} is not a calibrated path")
     u0 = np.array([to_standard(d, start[p]) if p in start else 0.0 for p, d in zip(paths, dists)])
     t0 = time.perf_counter()
-    with jax_float64():
+    with float64_everywhere():
         layout, data = _m.split(experiments, scenario, paths, dists)
         data = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float64), data)
         host = _Host(layout, scenario, data, progress)
@@ -202,8 +218,9 @@ def calibrate(scenario, priors, experiments, *, max_steps=40, rtol=1e-6, atol=1e
     sd = np.sqrt(np.diag(cov))
     corr = cov / np.outer(sd, sd) if np.all(sd > 0) else np.full_like(cov, np.nan)
     mean, std = {}, {}
-    for i, (p, d) in enumerate(zip(paths, dists)):
-        mean[p], std[p] = marginal_moments(d, u[i], math.sqrt(cov_u[i, i]))
+    with jax_float64():
+        for i, (p, d) in enumerate(zip(paths, dists)):
+            mean[p], std[p] = marginal_moments(d, u[i], math.sqrt(cov_u[i, i]))
     prior_std = priors.spreads()
     ratio = {p: std[p] / prior_std[p] for p in paths}
     lam, vec = np.linalg.eigh(info)

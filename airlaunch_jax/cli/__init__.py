@@ -7,18 +7,19 @@
     airlaunch render [--scenario FILE.toml] [--out results] [--engine simulator|mjx] [--only 2d|3d]
     airlaunch montecarlo [--scenario S.toml] [--dispersions D.toml] -n N --seed K --out DIR [--resume]
     airlaunch optimise [--scenario S.toml] [--variables P=LO:HI,...] [--robust] [--dispersions D.toml] [--out results]
+    airlaunch calibrate EXPERIMENTS.toml --priors PRIORS.toml [--scenario S.toml] [--out DIR]
     airlaunch wake-cfd --out DIR [--angles A ...] [--fine | --coarse] [--np N] [--iterations N] [--resume]
 
 Each subcommand's module (run, study, export_mjcf, fit_wake, render, montecarlo, optimise,
-wake_cfd) has `add_parser(subparsers)`, which registers its parser and handler; what they
+calibrate, wake_cfd) has `add_parser(subparsers)`, which registers its parser and handler; what they
 share (the scenario argument, the metrics table) is in `common`.
 """
 import argparse
 
-from . import export_mjcf, fit_wake, montecarlo, optimise, render, run, study, wake_cfd
+from . import calibrate, export_mjcf, fit_wake, montecarlo, optimise, render, run, study, wake_cfd
 
 # in the order `airlaunch --help` lists them
-SUBCOMMANDS = (run, study, export_mjcf, fit_wake, render, montecarlo, optimise, wake_cfd)
+SUBCOMMANDS = (run, study, export_mjcf, fit_wake, render, montecarlo, optimise, calibrate, wake_cfd)
 
 
 def _parser():

@@ -128,6 +128,13 @@ class Vehicle:
     nozzle_to_sill_m: float = _param(6.1, 0.0, 60.0, "[est] nozzle at the ramp hinge at t = 0")
     lateral_offset_m: float = _param(0.0, -2.0, 2.0, "initial lateral offset (0 = symmetric case)")
     yaw_deg: float = _param(0.0, -10.0, 10.0, "initial yaw relative to the hold axis")
+    # mass properties: measured radii of gyration about the CG, or 0 for the first estimate of
+    # physics.vehicle_body (a solid cylinder of the length and diameter above)
+    roll_gyration_m: float = _param(0.0, 0.0, 30.0,
+                                    "measured, about the long axis; 0 = [est] solid cylinder, r / sqrt 2")
+    pitch_gyration_m: float = _param(0.0, 0.0, 60.0,
+                                     "measured, about a transverse axis; 0 = [est] solid cylinder, "
+                                     "sqrt((3 r^2 + L^2) / 12)")
     # static: resolution of the load and skin-contact stations along the body
     body_stations: int = _param(16, 4, 128, "stations for air loads, ceiling and walls", static=True)
 

@@ -241,6 +241,18 @@ def validate(scenario):
     if _all_concrete(v.nose_length_m, v.length_m) and float(v.nose_length_m) > 0.5 * float(v.length_m):
         raise ScenarioError(f"scenario.vehicle.nose_length_m = {float(v.nose_length_m)!r} is outside "
                             f"the allowed range (0, {0.5 * float(v.length_m):g}] (half the length)")
+    if _all_concrete(v.roll_gyration_m, v.pitch_gyration_m, v.mass_kg, v.length_m, v.diameter_m):
+        m, r, L = float(v.mass_kg), 0.5 * float(v.diameter_m), float(v.length_m)
+        k_r, k_p = float(v.roll_gyration_m), float(v.pitch_gyration_m)    # 0: the solid cylinder's
+        i_roll = m * k_r * k_r if k_r > 0.0 else 0.5 * m * r * r
+        i_pitch = m * k_p * k_p if k_p > 0.0 else m * (3.0 * r * r + L * L) / 12.0
+        if i_roll > 2.0 * i_pitch * (1.0 + 1e-12):
+            # a rigid body's principal moments obey I_1 <= I_2 + I_3 (the triangle inequality)
+            k_max = math.sqrt(2.0 * i_pitch / float(v.mass_kg))
+            raise ScenarioError(
+                f"scenario.vehicle.roll_gyration_m = {float(v.roll_gyration_m)!r} is outside the allowed range "
+                f"[0, {k_max:.4g}]: the roll inertia {i_roll:.4g} kg m^2 would exceed the sum of the two "
+                f"transverse ones ({2.0 * i_pitch:.4g}), which no rigid body can have")
     h = scenario.hold
     if _all_concrete(v.lateral_offset_m, v.yaw_deg, v.length_m, v.diameter_m, h.width_m):
         reach = float(v.length_m) * math.sin(math.radians(float(v.yaw_deg)))

@@ -1,8 +1,9 @@
 """Vehicle geometry and mass properties: a cylinder with a conical nose, on a cradle.
 
 Body frame: origin at the centre of gravity, x toward the nose, z away from the cradle.
-Mass properties: solid cylinder about the CG, a first estimate
-(I_xx = m r^2 / 2, I_yy = I_zz = m (3 r^2 + L^2) / 12); the cradle's mass is lumped in.
+Mass properties: measured radii of gyration about the CG where given (I = m k^2), else a solid
+cylinder about the CG, a first estimate (I_xx = m r^2 / 2, I_yy = I_zz = m (3 r^2 + L^2) / 12;
+e.g. Meriam and Kraige, Engineering Mechanics: Dynamics, table D/4); the cradle's mass is lumped in.
 """
 import jax.numpy as jnp
 
@@ -21,9 +22,14 @@ def nose_x(vehicle):
 
 
 def inertia_diag(vehicle):
+    """Principal moments about the CG: m k^2 for a measured radius of gyration k (a Vehicle
+    field > 0), else the solid cylinder's."""
     r, m, L = radius(vehicle), vehicle.mass_kg, vehicle.length_m
     i_axial = 0.5 * m * r * r
     i_trans = m * (3.0 * r * r + L * L) / 12.0
+    k_roll, k_pitch = vehicle.roll_gyration_m, vehicle.pitch_gyration_m
+    i_axial = jnp.where(k_roll > 0.0, m * k_roll * k_roll, i_axial)
+    i_trans = jnp.where(k_pitch > 0.0, m * k_pitch * k_pitch, i_trans)
     return jnp.stack([i_axial, i_trans, i_trans])
 
 
