@@ -121,3 +121,14 @@ def test_every_channel_is_a_scalar_channel_of_a_trajectory():
     with pytest.raises(ExperimentError, match="unknown channel 'vehicle_position_m'"):
         Series("vehicle_position_m", [0.0], [1.0], 1.0)
     assert Statement("max_pitch_deg", value=80.0, std=2.0).describe() == "max_pitch_deg = 80 +- 2"
+
+
+def test_the_shipped_paper_experiments_and_priors_load():
+    from importlib import resources
+    from airlaunch_jax.model.dispersions import load_dispersions
+    root = resources.files("airlaunch_jax") / "data"
+    (e,) = load_experiments(root / "paper_experiments.toml")
+    (s,) = e.statements
+    assert (s.metric, s.lo, s.hi) == ("ignition_pitch_deg", 75.0, 90.0)
+    priors = load_dispersions(root / "paper_priors.toml")
+    assert "vehicle.cg_from_nozzle_fraction" in priors.paths and all(priors.sources[p] for p in priors.paths)
