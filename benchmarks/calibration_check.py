@@ -116,7 +116,7 @@ def report(cal1, first, cal3, three_s, rows):
             f"noise in each of {len(rows)} realisations ({sum(ok)} converged; "
             f"median {np.median([t for _, t in rows]):.1f} s each).", "",
             "| field | truth | mean of posterior means | posterior std (median) | spread of the modes | std / spread | "
-            "95 % intervals holding the truth | first realisation within 2 std |",
+            "95 % intervals holding the truth | realisations within 2 std |",
             "|---|---|---|---|---|---|---|---|"]
     for p in paths:
         truth = TRUTH_HELD[p]
@@ -125,10 +125,13 @@ def report(cal1, first, cal3, three_s, rows):
         modes = np.array([c.values[p] for c in cals])
         spread = modes.std(ddof=1)
         held = np.mean(np.abs(means - truth) <= 1.96 * stds)
-        first_ok = abs(means[0] - truth) <= 2.0 * stds[0]
+        within2 = np.mean(np.abs(means - truth) <= 2.0 * stds)
         out.append(f"| {p} | {truth:g} | {means.mean():.5g} | {np.median(stds):.3g} | {spread:.3g} | "
-                   f"{np.median(stds) / spread:.2f} | {100 * held:.0f} % | {'yes' if first_ok else 'no'} |")
-    out += ["", "Acceptance: every 95 % interval share in 90-99 %; each std / spread in 0.5-2.", ""]
+                   f"{np.median(stds) / spread:.2f} | {100 * held:.0f} % | {100 * within2:.0f} % |")
+    every = np.mean([all(abs(c.mean[p] - TRUTH_HELD[p]) <= 2.0 * c.std[p] for p in paths) for c in cals])
+    out += ["", f"Every field within 2 std of the truth at once: {100 * every:.0f} % of the realisations "
+            f"(independent fields at 95.4 % each would give {100 * 0.9545 ** len(paths):.0f} %).", "",
+            "Acceptance: every 95 % interval share in 90-99 %; each std / spread in 0.5-2.", ""]
     return "\n".join(out)
 
 

@@ -132,3 +132,14 @@ def test_the_shipped_paper_experiments_and_priors_load():
     assert (s.metric, s.lo, s.hi) == ("ignition_pitch_deg", 75.0, 90.0)
     priors = load_dispersions(root / "paper_priors.toml")
     assert "vehicle.cg_from_nozzle_fraction" in priors.paths and all(priors.sources[p] for p in priors.paths)
+
+
+def test_the_command_refuses_a_bad_experiments_file_by_name(tmp_path, capsys):
+    from airlaunch_jax.cli import main
+    p = _write(tmp_path, GOOD.replace('channel = "pitch_deg"', 'channel = "pitch_angle"'), "t_s,value\n0.0,5.0\n")
+    priors = tmp_path / "p.toml"
+    priors.write_text('[chute.drag_area_m2]\ndist = "uniform"\nlo = 1.0\nhi = 6.0\n')
+    assert main(["calibrate", str(p), "--priors", str(priors), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown channel 'pitch_angle'" in err and "drop-1" in err
+    assert not (tmp_path / "out").exists()
