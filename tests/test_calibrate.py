@@ -134,3 +134,27 @@ def test_bad_priors_are_refused_before_anything_is_traced(priors, words):
         calibrate(SHORT, priors, [exp], progress=False)
     with pytest.raises(DispersionError, match="outside the prior's support"):
         calibrate(SHORT, PRIORS, [exp], start={"chute.drag_area_m2": 7.0}, progress=False)
+
+
+def test_importance_sampling_agrees_with_laplace_where_the_posterior_is_near_normal():
+    # a weak statement on the CG's distance to the sill at the end of the roll-out (t = 3 s),
+    # which the drag area moves nearly linearly: the posterior is near normal, and the two
+    # methods' means and stds agree within the weighted draws' Monte Carlo error
+    truth = _truth_scenario()
+    sep = float(aj.metrics(aj.simulate(truth)).ignition_separation_m)
+    exp = Experiment("separation at 3 s", {}, (), (Statement("ignition_separation_m", value=sep, std=0.3),))
+    priors = Dispersions({"chute.drag_area_m2": Uniform(1.0, 6.0)})
+    lap = calibrate(SHORT, priors, [exp], progress=False)
+    imp = calibrate(SHORT, priors, [exp], progress=False, method="importance", n_draws=512, seed=1)
+    p = "chute.drag_area_m2"
+    assert lap.converged and imp.converged and imp.method == "importance"
+    assert 0.05 < lap.std_ratio[p] < 0.8          # the statement informs, but weakly
+    assert 30 < imp.ess < 512
+    err = imp.std[p] / math.sqrt(imp.ess)
+    assert abs(imp.mean[p] - lap.mean[p]) < 4.0 * err + 0.05 * lap.std[p]
+    assert abs(imp.std[p] - lap.std[p]) < 0.25 * lap.std[p]
+    assert abs(imp.mean[p] - TRUTH[p]) < 2.0 * imp.std[p]
+    draws = imp.samples(256, seed=2)[p]
+    assert draws.shape == (256,) and np.all((draws > 1.0) & (draws < 6.0))
+    with pytest.raises(ValueError, match="method = 'nuts'"):
+        calibrate(SHORT, priors, [exp], method="nuts")

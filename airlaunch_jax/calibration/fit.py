@@ -36,6 +36,7 @@ from ..model.dispersions import DispersionError, Dispersions, describe
 from . import model as _m
 from .experiments import check_experiments
 from .priors import check_prior, from_standard, marginal_moments, to_standard
+from .sampling import importance, weighted_moments
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,10 @@ class Calibration:
     seconds: float
     message: str = ""
     experiments: tuple = field(default=(), repr=False)
+    method: str = "laplace"
+    ess: float | None = None                 # importance sampling: the effective sample size
+    draws_u: np.ndarray | None = field(default=None, repr=False)
+    weights: np.ndarray | None = field(default=None, repr=False)
 
     def table(self):
         """Markdown: each path's prior, its mode, posterior mean +- std and the std ratio."""
@@ -99,7 +104,10 @@ class Calibration:
         return {p: np.asarray(from_standard(d, jnp.asarray(us[:, i]))) for i, (p, d) in enumerate(zip(self.paths, dists))}
 
     def sample_u(self, n, seed=0):
+        """n draws in standard coordinates: Laplace's normal, or the weighted prior draws resampled."""
         rng = np.random.default_rng(seed)
+        if self.weights is not None:
+            return self.draws_u[rng.choice(self.weights.size, size=n, p=self.weights)]
         return rng.multivariate_normal(self.u, self.covariance_u, size=n, method="eigh")
 
 
@@ -169,8 +177,12 @@ def _solve(host, u0, m, max_steps, rtol, atol):
     return np.asarray(sol.value), bool(ok), int(sol.stats["num_steps"]), message
 
 
+METHODS = ("laplace", "importance")
+
+
 def calibrate(scenario, priors, experiments, *, max_steps=40, rtol=1e-6, atol=1e-6, start=None,
-              progress=True, unidentifiable_ratio=0.9) -> Calibration:
+              progress=True, unidentifiable_ratio=0.9, method="laplace", n_draws=4096,
+              seed=0) -> Calibration:
     """The posterior of the fields `priors` names, given the experiments, flown from `scenario`.
 
     priors: a `Dispersions` of Normal, Uniform or TruncatedNormal priors by path; experiments:
@@ -179,9 +191,18 @@ def calibrate(scenario, priors, experiments, *, max_steps=40, rtol=1e-6, atol=1e
     silent. A field whose posterior std is above `unidentifiable_ratio` of its prior's is flagged
     unidentifiable. Runs in float64 whatever the global setting.
 
+    method: "laplace" (the posterior as a normal at the mode) or "importance" (n_draws prior
+    draws weighted by the likelihood, `calibration.sampling`: for statements on intervals and
+    other data under which the posterior is far from normal; the solver then starts from the
+    best draw and the moments are the weighted draws').
+
     Refused before tracing, each by name: a path that is not a float field, a Fixed prior, a
     prior that leaves its field's range, a bad experiment (`check_experiments`), a start
     outside its prior's support."""
+    if method not in METHODS:
+        raise ValueError(f"method = {method!r}: expected one of {', '.join(METHODS)}")
+    if method == "importance" and not (isinstance(n_draws, int) and n_draws >= 16):
+        raise ValueError(f"n_draws = {n_draws!r}: expected a whole number >= 16")
     if not isinstance(priors, Dispersions):
         raise DispersionError(f"priors: expected a Dispersions, got {type(priors).__name__}")
     if not priors.fields:
@@ -203,6 +224,13 @@ def calibrate(scenario, priors, experiments, *, max_steps=40, rtol=1e-6, atol=1e
         layout, data = _m.split(experiments, scenario, paths, dists)
         data = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float64), data)
         host = _Host(layout, scenario, data, progress)
+        drawn = None
+        if method == "importance":
+            say = (progress if callable(progress) else (lambda t: print(t, flush=True))) if progress else None
+            drawn = importance(layout, scenario, data, n_draws, seed, progress=say)
+            if not start:
+                us, _, _, costs = drawn
+                u0 = us[np.argmin(costs + 0.5 * np.sum(us * us, axis=1))]
         m = n_params = len(paths)
         m += sum(e.count() for e in experiments)
         u, converged, steps, message = _solve(host, u0, m, max_steps, rtol, atol)
@@ -221,6 +249,13 @@ def calibrate(scenario, priors, experiments, *, max_steps=40, rtol=1e-6, atol=1e
     with jax_float64():
         for i, (p, d) in enumerate(zip(paths, dists)):
             mean[p], std[p] = marginal_moments(d, u[i], math.sqrt(cov_u[i, i]))
+    ess = draws_u = weights = None
+    if drawn is not None:
+        draws_u, weights, ess, _ = drawn
+        with jax_float64():
+            m_x, sd, cov, cov_u = weighted_moments(dists, draws_u, weights)
+        mean, std = dict(zip(paths, map(float, m_x))), dict(zip(paths, map(float, sd)))
+        corr = cov / np.outer(sd, sd) if np.all(sd > 0) else np.full_like(cov, np.nan)
     prior_std = priors.spreads()
     ratio = {p: std[p] / prior_std[p] for p in paths}
     lam, vec = np.linalg.eigh(info)
@@ -233,4 +268,5 @@ def calibrate(scenario, priors, experiments, *, max_steps=40, rtol=1e-6, atol=1e
         history=host.history, prior_std=prior_std, std_ratio=ratio,
         identifiable={p: ratio[p] < unidentifiable_ratio for p in paths},
         information=(lam[order], vec[:, order]), u=u, covariance_u=cov_u, cost=0.5 * float(r @ r),
-        seconds=time.perf_counter() - t0, message=str(message), experiments=experiments)
+        seconds=time.perf_counter() - t0, message=str(message), experiments=experiments, method=method,
+        ess=ess, draws_u=draws_u, weights=weights)

@@ -80,25 +80,36 @@ def fly(layout, base, u, overrides):
     return jax.vmap(one, axis_name=AXIS)(overrides)
 
 
+def experiment_residuals(layout, e, t_s, channel, mets, data):
+    """The residuals of experiment e from its flight: t_s and channel(name) its saved samples
+    (None without series), mets its Metrics."""
+    out = []
+    for k, name in enumerate(layout.series[e]):
+        t, y, sd = data["series"][e][k]
+        out.append((jnp.interp(t, t_s, channel(name)) - y) / sd)
+    for k, (metric, interval) in enumerate(layout.statements[e]):
+        v = getattr(mets, metric)
+        nums = data["statements"][e][k]
+        if interval:
+            lo, hi, edge = nums[0], nums[1], nums[2]
+            out.append(jnp.atleast_1d(jax.nn.softplus((lo - v) / edge) + jax.nn.softplus((v - hi) / edge)))
+        else:
+            out.append(jnp.atleast_1d((v - nums[0]) / nums[1]))
+    return out
+
+
+def clean(r):
+    return jnp.where(jnp.isfinite(r), r, NONFINITE_RESIDUAL)
+
+
 def residuals(layout, base, u, data):
     trajs = fly(layout, base, u, data["overrides"])
     mets = jax.vmap(metrics_of_running)(trajs.running)
     out = [u]
-    for e, (channels, statements) in enumerate(zip(layout.series, layout.statements)):
-        for k, channel in enumerate(channels):
-            t, y, sd = data["series"][e][k]
-            model = jnp.interp(t, trajs.t_s[e], getattr(trajs, channel)[e])
-            out.append((model - y) / sd)
-        for k, (metric, interval) in enumerate(statements):
-            v = getattr(mets, metric)[e]
-            nums = data["statements"][e][k]
-            if interval:
-                lo, hi, edge = nums[0], nums[1], nums[2]
-                out.append(jnp.atleast_1d(jax.nn.softplus((lo - v) / edge) + jax.nn.softplus((v - hi) / edge)))
-            else:
-                out.append(jnp.atleast_1d((v - nums[0]) / nums[1]))
-    r = jnp.concatenate(out)
-    return jnp.where(jnp.isfinite(r), r, NONFINITE_RESIDUAL)
+    for e in range(len(layout.series)):
+        m_e = jax.tree_util.tree_map(lambda a: a[e], mets)
+        out += experiment_residuals(layout, e, trajs.t_s[e], lambda name: getattr(trajs, name)[e], m_e, data)
+    return clean(jnp.concatenate(out))
 
 
 def _value_and_jacobian(u, base, data, layout):

@@ -110,7 +110,9 @@ def summary_markdown(cal, pred=None):
              f"{len(cal.experiments)} experiment(s), {len(cal.paths)} field(s); "
              f"{'converged' if cal.converged else 'NOT converged: ' + cal.message} after {cal.steps} "
              f"steps ({len(cal.history)} evaluations, {cal.seconds:.1f} s); -log posterior {cal.cost:.6g}.", "",
-             "## Prior to posterior (Laplace's approximation at the mode)", "", cal.table(), "",
+             ("## Prior to posterior (Laplace's approximation at the mode)" if cal.method == "laplace" else
+              f"## Prior to posterior (importance sampling: {cal.draws_u.shape[0]} prior draws, effective "
+              f"sample size {cal.ess:.0f})"), "", cal.table(), "",
              "## What the data identify (eigen-directions of the data's information)", "",
              cal.information_table(), "", "## Residuals at the mode", "", residual_table(cal), ""]
     if pred is not None:
