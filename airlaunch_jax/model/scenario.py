@@ -128,6 +128,14 @@ class Vehicle:
     nozzle_to_sill_m: float = _param(6.1, 0.0, 60.0, "[est] nozzle at the ramp hinge at t = 0")
     lateral_offset_m: float = _param(0.0, -2.0, 2.0, "initial lateral offset (0 = symmetric case)")
     yaw_deg: float = _param(0.0, -10.0, 10.0, "initial yaw relative to the hold axis")
+    # appendages in the air loads: planform added to the body's strips (physics page, section 7)
+    cradle_crossflow_width_m: float = _param(0.0, 0.0, 5.0,
+                                             "[est] crossflow width the cradle adds to the body's strips "
+                                             "from cradle_aft_m to cradle_fwd_m; 0 = the body alone")
+    aft_flare_width_m: float = _param(0.0, 0.0, 5.0,
+                                      "[est] crossflow width a nozzle bell or skirt flare adds over the aft "
+                                      "aft_flare_length_m; 0 = none")
+    aft_flare_length_m: float = _param(1.5, 0.0, 10.0, "[est] length of that flare from the nozzle end")
     # mass properties: measured radii of gyration about the CG, or 0 for the first estimate of
     # physics.vehicle_body (a solid cylinder of the length and diameter above)
     roll_gyration_m: float = _param(0.0, 0.0, 30.0,

@@ -238,6 +238,9 @@ def validate(scenario):
             raise ScenarioError(
                 f"scenario.vehicle.cradle_fwd_m = {float(v.cradle_fwd_m)!r} must lie in "
                 f"(cradle_aft_m = {float(v.cradle_aft_m)!r}, length_m = {float(v.length_m)!r}]")
+    if _all_concrete(v.aft_flare_length_m, v.length_m) and float(v.aft_flare_length_m) > float(v.length_m):
+        raise ScenarioError(f"scenario.vehicle.aft_flare_length_m = {float(v.aft_flare_length_m)!r} is outside the "
+                            f"allowed range [0, {float(v.length_m):g}] (the vehicle's length)")
     if _all_concrete(v.nose_length_m, v.length_m) and float(v.nose_length_m) > 0.5 * float(v.length_m):
         raise ScenarioError(f"scenario.vehicle.nose_length_m = {float(v.nose_length_m)!r} is outside "
                             f"the allowed range (0, {0.5 * float(v.length_m):g}] (half the length)")

@@ -67,7 +67,17 @@ def strip_geometry(vehicle):
     r_fwd = vehicle_body.local_radius(vehicle, x + 0.5 * dx)
     width = r_aft + r_fwd                     # mean diameter of the strip
     d_area = jnp.pi * (r_aft**2 - r_fwd**2)   # area gained going aft from the nose
+    # appendages: the cradle's and the aft flare's crossflow width, each over its span, in
+    # proportion to the share of the strip it covers (viscous crossflow only; physics page, section 7)
+    x0 = vehicle_body.nozzle_x(vehicle)
+    width = (width + vehicle.cradle_crossflow_width_m * _cover(x, dx, x0 + vehicle.cradle_aft_m, x0 + vehicle.cradle_fwd_m)
+             + vehicle.aft_flare_width_m * _cover(x, dx, x0, x0 + vehicle.aft_flare_length_m))
     return x, dx, width, d_area
+
+
+def _cover(x, dx, lo, hi):
+    """The share of each strip [x - dx/2, x + dx/2] that lies inside [lo, hi]."""
+    return jnp.clip((jnp.minimum(x + 0.5 * dx, hi) - jnp.maximum(x - 0.5 * dx, lo)) / dx, 0.0, 1.0)
 
 
 def strip_loads_body(w_body, rho, speed_of_sound, width, dx, d_area, eta, c_a0, s_ref):
