@@ -13,15 +13,17 @@ from ..sim.metrics import NAMES, metrics_of_running
 from . import model as _m
 
 
-def predictive(cal, base, n=64, seed=0):
-    """The posterior predictive of every experiment: n flights at draws of Laplace's posterior
-    and one at the mode. Returns {"draws": Trajectory (n, E, ...), "mode": Trajectory (1, E, ...),
-    "metrics_draws": {name: (n, E)}, "metrics_mode": {name: (E,)}}."""
+def predictive(cal, base, n=64, seed=0, prior=False):
+    """The posterior predictive of every experiment: n flights at draws of the posterior (the
+    prior's with prior=True) and one at the mode. Returns {"draws": Trajectory (n, E, ...),
+    "mode": Trajectory (1, E, ...), "metrics_draws": {name: (n, E)}, "metrics_mode": {name: (E,)}}."""
     dists = [cal.priors.fields[p] for p in cal.paths]
+    draws = (np.random.default_rng(seed).standard_normal((n, len(cal.paths))) if prior
+             else cal.sample_u(n, seed))
     with jax_float64():
         layout, data = _m.split(cal.experiments, base, cal.paths, dists)
         over = jnp.asarray(data["overrides"], jnp.float64)
-        us = jnp.asarray(np.vstack([cal.u[None], cal.sample_u(n, seed)]), jnp.float64)
+        us = jnp.asarray(np.vstack([cal.u[None], draws]), jnp.float64)
         trajs = _m.predict(us, base, over, layout)
         mets = jax.vmap(jax.vmap(metrics_of_running))(trajs.running)
     trajs = jax.tree_util.tree_map(np.asarray, trajs)

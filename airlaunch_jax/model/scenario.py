@@ -112,9 +112,8 @@ class Vehicle:
     mass_kg: float = _param(32_700.0, 100.0, 200_000.0, "QuickReach drop 3, 72 klb (AFFTC release, 2006)",
                             lo_open=True)
     diameter_m: float = _param(2.2, 0.2, 6.0, "[est] QuickReach diameter not published", lo_open=True)
-    cg_from_nozzle_fraction: float = _param(0.425, 0.2, 0.8,
-                                            "[est] middle of 40-45 % of the length "
-                                            "(a loaded first stage puts the CG aft of the middle)")
+    cg_from_nozzle_fraction: float = _param(0.4428, 0.2, 0.8,
+                                            "calibrated to the paper's section 3.2 outcome: posterior mean 0.4428 +- 0.0061, prior uniform[0.40, 0.50] (airlaunch calibrate data/paper_experiments.toml --priors data/paper_priors.toml --method importance --prior-draws 4096, results/calibration_paper)")
     nose_length_m: float = _param(4.0, 0.1, 15.0, "[est] conical fairing, ~1.8 diameters")
     cradle_height_m: float = _param(0.4, 0.05, 2.0, "[est] cradle standoff under the body")
     cradle_aft_m: float = _param(0.5, 0.0, 30.0, "[est] cradle aft end, from the nozzle end")
@@ -129,20 +128,22 @@ class Vehicle:
     lateral_offset_m: float = _param(0.0, -2.0, 2.0, "initial lateral offset (0 = symmetric case)")
     yaw_deg: float = _param(0.0, -10.0, 10.0, "initial yaw relative to the hold axis")
     # appendages in the air loads: planform added to the body's strips (physics page, section 7)
-    cradle_crossflow_width_m: float = _param(0.0, 0.0, 5.0,
-                                             "[est] crossflow width the cradle adds to the body's strips "
-                                             "from cradle_aft_m to cradle_fwd_m; 0 = the body alone")
-    aft_flare_width_m: float = _param(0.0, 0.0, 5.0,
-                                      "[est] crossflow width a nozzle bell or skirt flare adds over the aft "
-                                      "aft_flare_length_m; 0 = none")
+    cradle_crossflow_width_m: float = _param(0.38, 0.0, 5.0,
+                                             "crossflow width the cradle adds to the body's strips from "
+                                             "cradle_aft_m to cradle_fwd_m (0 = the body alone); "
+                                             "calibrated to the paper's section 3.2 outcome: posterior mean 0.38 +- 0.24, prior uniform[0, 0.8], not identified (airlaunch calibrate data/paper_experiments.toml --priors data/paper_priors.toml --method importance --prior-draws 4096, results/calibration_paper)")
+    aft_flare_width_m: float = _param(0.29, 0.0, 5.0,
+                                      "crossflow width a nozzle bell or skirt flare adds over the aft "
+                                      "aft_flare_length_m (0 = none); "
+                                      "calibrated to the paper's section 3.2 outcome: posterior mean 0.29 +- 0.18, prior uniform[0, 0.6], not identified (airlaunch calibrate data/paper_experiments.toml --priors data/paper_priors.toml --method importance --prior-draws 4096, results/calibration_paper)")
     aft_flare_length_m: float = _param(1.5, 0.0, 10.0, "[est] length of that flare from the nozzle end")
     # mass properties: measured radii of gyration about the CG, or 0 for the first estimate of
     # physics.vehicle_body (a solid cylinder of the length and diameter above)
     roll_gyration_m: float = _param(0.0, 0.0, 30.0,
                                     "measured, about the long axis; 0 = [est] solid cylinder, r / sqrt 2")
-    pitch_gyration_m: float = _param(0.0, 0.0, 60.0,
-                                     "measured, about a transverse axis; 0 = [est] solid cylinder, "
-                                     "sqrt((3 r^2 + L^2) / 12)")
+    pitch_gyration_m: float = _param(6.02, 0.0, 60.0,
+                                     "about a transverse axis (0 = [est] solid cylinder, sqrt((3 r^2 + L^2) / 12)); "
+                                     "calibrated to the paper's section 3.2 outcome: posterior mean 6.02 +- 0.58, prior uniform[5, 7], not identified (airlaunch calibrate data/paper_experiments.toml --priors data/paper_priors.toml --method importance --prior-draws 4096, results/calibration_paper)")
     # static: resolution of the load and skin-contact stations along the body
     body_stations: int = _param(16, 4, 128, "stations for air loads, ceiling and walls", static=True)
 
@@ -150,7 +151,9 @@ class Vehicle:
 @_pytree
 class Aero:
     """Vehicle air loads: Jorgensen slender-body model on strips in the local wake flow."""
-    axial_coefficient: float = _param(0.4, 0.0, 2.0, "[est] C_A0 of a blunt-based cylinder at M 0.7")
+    axial_coefficient: float = _param(0.396, 0.0, 2.0,
+                                      "C_A0 of a blunt-based cylinder at M 0.7; "
+                                      "calibrated to the paper's section 3.2 outcome: posterior mean 0.396 +- 0.099, prior truncated normal(0.4, 0.1, [0.1, 0.8]), not identified (airlaunch calibrate data/paper_experiments.toml --priors data/paper_priors.toml --method importance --prior-draws 4096, results/calibration_paper)")
     crossflow_factor: float = _param(-1.0, -1.0, 1.0,
                                      "Jorgensen eta; -1 = from the table vs L/D (NASA TR R-474)")
     hold_shield_factor: float = _param(0.1, 0.0, 1.0, "[est] flow speed ratio inside the hold")
