@@ -17,6 +17,11 @@ from airlaunch_jax.physics import vehicle_aero, vehicle_body, wake
 from airlaunch_jax.physics.rotation import quat_from_yaw_pitch, quat_to_matrix
 from airlaunch_jax.model.scenario import Aero, Carrier, Hold, Scenario, Vehicle
 
+
+def BODY(**kw):
+    """The vehicle's body alone (no cradle or flare planform): what Jorgensen's closed forms describe."""
+    return Vehicle(cradle_crossflow_width_m=0.0, aft_flare_width_m=0.0, **kw)
+
 R_AIR, GAMMA = 287.05287, 1.4          # US Standard Atmosphere 1976
 EARTH_RADIUS_M = 6_356_766.0           # US 1976 effective radius for geopotential height
 
@@ -166,7 +171,7 @@ def _c_dn(speed, alpha):
     # tolerance used (observed: < 1e-3). At 1024 strips the same bounds are ~1e-6.
     (16, 3e-3), (1024, 1e-5)])
 def test_strip_sum_matches_jorgensen_closed_form(speed, alpha, stations, rtol):
-    vehicle = dataclasses.replace(Vehicle(), body_stations=stations)
+    vehicle = dataclasses.replace(BODY(), body_stations=stations)
     # moving forward through still air, nose pitched up by alpha above the velocity
     w = speed * jnp.array([np.cos(alpha), 0.0, -np.sin(alpha)])
     f_n, f_a, m_up, _, _ = _strip_sums(vehicle, w, RHO, SOUND)
@@ -180,12 +185,12 @@ def test_strip_sum_matches_jorgensen_closed_form(speed, alpha, stations, rtol):
 
 def test_strip_sum_converges_with_stations():
     speed, alpha = CASES[1]
-    c_n, c_m_lref = _jorgensen(Vehicle(), alpha, _c_dn(speed, alpha))
+    c_n, c_m_lref = _jorgensen(BODY(), alpha, _c_dn(speed, alpha))
     w = speed * jnp.array([np.cos(alpha), 0.0, -np.sin(alpha)])
     q_s = 0.5 * RHO * speed**2 * np.pi * 1.1**2
     errors = []
     for n in (16, 128, 1024):
-        f_n, _, m_up, _, _ = _strip_sums(dataclasses.replace(Vehicle(), body_stations=n), w, RHO, SOUND)
+        f_n, _, m_up, _, _ = _strip_sums(dataclasses.replace(BODY(), body_stations=n), w, RHO, SOUND)
         errors.append(max(abs(f_n / (q_s * c_n) - 1), abs(m_up / (q_s * c_m_lref) - 1)))
     # O(dx^2): 8x more strips should gain well over 8x (allowing for where the kink falls)
     assert errors[1] < errors[0] / 8 and errors[2] < errors[1] / 8
@@ -195,7 +200,7 @@ def test_air_loads_in_uniform_flow_match_closed_form():
     """Through `air_loads` (wake switched off: no shielding, no downwash) with the air data of
     the carrier altitude: the angle of attack is carrier pitch + vehicle pitch."""
     carrier = Carrier(pitch_deg=5.0, speed_mps=210.0)
-    vehicle = dataclasses.replace(Vehicle(), body_stations=1024)
+    vehicle = dataclasses.replace(BODY(), body_stations=1024)
     aero = Aero(hold_shield_factor=1.0, wake_downwash=0.0, axial_coefficient=0.3)
     scen = Scenario(carrier=carrier, vehicle=vehicle, aero=aero)
     pitch = np.deg2rad(40.0)                # alpha 45 deg: crossflow Mach ~0.5, tabled
@@ -224,10 +229,10 @@ def test_small_alpha_nose_force_is_destabilising():
 
     def loads(alpha):
         w = speed * jnp.array([np.cos(alpha), 0.0, -np.sin(alpha)])
-        return _strip_sums(Vehicle(), w, RHO, SOUND)
+        return _strip_sums(BODY(), w, RHO, SOUND)
 
     f_n, _, m_up, f, x = loads(np.deg2rad(2.0))
-    on_nose = np.asarray(x) > vehicle_body.nose_x(Vehicle()) - Vehicle().nose_length_m - 0.5 * 20.1 / 16
+    on_nose = np.asarray(x) > vehicle_body.nose_x(BODY()) - BODY().nose_length_m - 0.5 * 20.1 / 16
     nose_moment = float(jnp.sum(jnp.where(on_nose, x * f[:, 2], 0.0)))
     assert f_n > 0.0 and float(jnp.sum(jnp.where(on_nose, f[:, 2], 0.0))) > 0.0
     assert nose_moment > 0.0 and m_up > 0.0

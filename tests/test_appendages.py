@@ -11,8 +11,11 @@ from airlaunch_jax.physics import vehicle_aero, vehicle_body
 WITH = dict(cradle_crossflow_width_m=0.4, aft_flare_width_m=0.3, aft_flare_length_m=1.5)
 
 
+NONE = dict(cradle_crossflow_width_m=0.0, aft_flare_width_m=0.0)
+
+
 def test_no_appendage_leaves_the_body_strips_bit_for_bit():
-    v = aj.Vehicle()
+    v = aj.Vehicle(**NONE)
     x, dx, width, _ = vehicle_aero.strip_geometry(v)
     r_aft = vehicle_body.local_radius(v, x - 0.5 * dx)
     r_fwd = vehicle_body.local_radius(v, x + 0.5 * dx)
@@ -21,7 +24,7 @@ def test_no_appendage_leaves_the_body_strips_bit_for_bit():
 
 @pytest.mark.parametrize("stations", [16, 37, 128])
 def test_the_added_planform_is_each_width_times_its_span(stations):
-    base = aj.Vehicle(body_stations=stations)
+    base = aj.Vehicle(body_stations=stations, **NONE)
     v = dataclasses.replace(base, **WITH)
     _, dx, w0, _ = vehicle_aero.strip_geometry(base)
     x, _, w1, _ = vehicle_aero.strip_geometry(v)

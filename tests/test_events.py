@@ -242,7 +242,8 @@ def test_running_extremes_and_clearance():
                obs(0.1, rate=0.2, pitch=0.25, clearance=0.1), obs(0.05, rate=0.1, pitch=0.2, clearance=0.3)]
     r, _ = run(times, samples)
     assert float(r.max_pitch_rad) == pytest.approx(0.3, abs=1e-15)     # the rate never falls through 0
-    assert float(r.max_pitch_rate_radps) == pytest.approx(0.7, abs=1e-15)
+    # the rate peaks at the second sample: the parabola through 0.1, 0.7, 0.2
+    assert float(r.max_pitch_rate_radps) == pytest.approx(0.7 + 0.1 ** 2 / (8 * 1.1), abs=1e-15)
     # the clearance dips at the second sample: the parabola through 0.5, -0.02, 0.1
     assert float(r.min_ceiling_clearance_m) == pytest.approx(-0.02 - 0.4 ** 2 / (8 * 0.64), abs=1e-15)
 

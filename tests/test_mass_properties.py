@@ -11,7 +11,7 @@ from airlaunch_jax.physics import vehicle_body
 
 
 def test_zero_radii_give_the_solid_cylinder_exactly():
-    v = aj.Vehicle()
+    v = aj.Vehicle(roll_gyration_m=0.0, pitch_gyration_m=0.0)
     r, m, L = 0.5 * v.diameter_m, v.mass_kg, v.length_m
     i = vehicle_body.inertia_diag(v)
     assert float(i[0]) == 0.5 * m * r * r

@@ -310,7 +310,7 @@ def test_spearman_against_hand_ranks():
 
 # ---------------------------------------------------------------- known answer (full span)
 
-KNOWN_BASE = dataclasses.replace(BASE, vehicle=dataclasses.replace(BASE.vehicle, cg_from_nozzle_fraction=0.45))
+KNOWN_BASE = BASE      # the default: both edges of the window lie inside 2-4 m^2 (asserted below)
 WINDOW_ONLY = SuccessCriteria(max_ignition_rate_dps=1.0e6, min_clearance_m=-1.0e6, min_separation_m=1.0e-6)
 CA = Dispersions({"chute.drag_area_m2": Uniform(2.0, 4.0)})
 

@@ -130,7 +130,8 @@ def _reference_scenario(pitch):
     s = _with(BASE, "vehicle", length_m=20.1, mass_kg=32_700.0, diameter_m=2.2, cg_from_nozzle_fraction=0.45,
               nose_length_m=4.0, cradle_height_m=0.4, cradle_aft_m=0.5, cradle_fwd_m=15.0,
               cradle_half_width_m=0.8, nozzle_to_sill_m=6.1, lateral_offset_m=0.0, yaw_deg=0.0,
-              rail_tip_radius_m=0.1)      # square rail ends, as the reference had: a 6 cm tip
+              rail_tip_radius_m=0.1,      # square rail ends, as the reference had: a 6 cm tip
+              roll_gyration_m=0.0, pitch_gyration_m=0.0)    # the reference's solid cylinder
     s = _with(s, "hold", floor_length_m=20.7, ramp_length_m=6.1, width_m=5.49, ceiling_height_m=4.11,
               friction_coefficient=0.02, sill_radius_m=0.005)
     return _at_pitch(pitch, s)

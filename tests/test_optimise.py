@@ -47,10 +47,10 @@ def _central(problem, u, h=1e-5):
 
 
 @pytest.mark.parametrize("x, label", [
-    ((5.0, 4.7), "near the window's centre"),
-    ((5.0, 4.1), "near the window's upper edge (90 deg)"),
+    ((5.0, 2.93), "near the window's centre"),          # 82.5 deg at the default
+    ((5.0, 2.5), "near the window's upper edge (90 deg)"),  # 89.2 deg
     ((7.99, 3.0), "pitch near its upper bound"),
-    ((3.0, 2.0), "no pitch peak in the span"),
+    ((3.0, 1.5), "no pitch peak in the span"),
 ])
 def test_loss_gradient_matches_central_differences(forward, x, label):
     problem = _problem()
@@ -123,12 +123,15 @@ def test_a_target_outside_0_180_is_refused():
 
 
 def test_a_few_steps_lower_the_loss_and_keep_the_bounds():
-    opt = optimise(BASE, {"chute.drag_area_m2": (1.0, 6.0)}, steps=6, learning_rate=0.5, progress=False)
+    # from a drag area whose first peak (about 98 deg) lies above the window
+    start = dataclasses.replace(BASE, chute=dataclasses.replace(BASE.chute, drag_area_m2=2.0))
+    opt = optimise(start, {"chute.drag_area_m2": (1.0, 6.0)}, steps=6, learning_rate=0.5, progress=False)
     losses = [h["loss"] for h in opt.history]
     assert losses[-1] < 0.5 * losses[0]
     assert all(1.0 < h["values"]["chute.drag_area_m2"] < 6.0 for h in opt.history)
     assert opt.scenario.chute.drag_area_m2 == pytest.approx(opt.values["chute.drag_area_m2"])
-    assert float(opt.metrics.ignition_pitch_deg) < float(aj.metrics(aj.simulate(BASE)).ignition_pitch_deg)
+    before = float(aj.metrics(aj.simulate(start)).ignition_pitch_deg)
+    assert abs(float(opt.metrics.ignition_pitch_deg) - 82.5) < abs(before - 82.5)
 
 
 def test_projected_gradient_inside_and_at_the_bounds():

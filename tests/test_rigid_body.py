@@ -45,10 +45,10 @@ def torque_free(request):
 
 
 def test_vehicle_inertia_is_solid_cylinder():
-    v = Vehicle()
+    v = Vehicle(roll_gyration_m=0.0, pitch_gyration_m=0.0)
     r, m, length = 0.5 * v.diameter_m, v.mass_kg, v.length_m
     expected = [0.5 * m * r**2, m * (3 * r**2 + length**2) / 12, m * (3 * r**2 + length**2) / 12]
-    np.testing.assert_allclose(VEHICLE_INERTIA, expected, rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(vehicle_body.inertia_diag(v)), expected, rtol=1e-14)
 
 
 def test_torque_free_energy_and_momentum_conserved(torque_free):

@@ -229,6 +229,7 @@ class Running:
     separation_rate_mps: jax.Array
     max_pitch_rad: jax.Array
     max_pitch_rate_radps: jax.Array
+    pitch_rate_before_radps: jax.Array  # the rate a step before the last, for the parabola through a peak
     min_ceiling_clearance_m: jax.Array
     clearance_m: jax.Array             # the last two steps' ceiling clearance, for the parabola
     clearance_before_m: jax.Array      # through a local minimum (`update_running`)
@@ -246,7 +247,7 @@ def start_running(obs: Observables) -> Running:
         altitude_m=obs.altitude_m, climb_rate_mps=obs.climb_rate_mps,
         separation_m=obs.separation_m, separation_rate_mps=obs.separation_rate_mps,
         max_pitch_rad=obs.pitch_raw_rad, max_pitch_rate_radps=obs.pitch_rate_radps,
-        min_ceiling_clearance_m=obs.ceiling_clearance_m, clearance_m=obs.ceiling_clearance_m,
+        pitch_rate_before_radps=obs.pitch_rate_radps, min_ceiling_clearance_m=obs.ceiling_clearance_m, clearance_m=obs.ceiling_clearance_m,
         clearance_before_m=obs.ceiling_clearance_m, max_penetration_ratio=obs.penetration_ratio,
         finite=jnp.array(True))
 
@@ -313,6 +314,10 @@ def update_running(r: Running, obs: Observables, t, state) -> Running:
     # the least ceiling clearance: the samples, and the parabola through a local minimum
     c0, c1, c2 = r.clearance_before_m, r.clearance_m, obs.ceiling_clearance_m
     dip = jnp.where((c1 <= c0) & (c1 < c2), parabola_minimum(c0, c1, c2), c2)
+    # the greatest pitch rate: the samples, and the parabola through a local maximum (as the
+    # clearance: a sampled maximum's slope breaks each time the peak crosses a step)
+    q0, q1 = r.pitch_rate_before_radps, r.pitch_rate_radps
+    crest = jnp.where((q1 > q0) & (q1 >= rate), -parabola_minimum(-q0, -q1, -rate), rate)
     finite = r.finite & jnp.all(jnp.array([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(state)]))
     return Running(
         t_s=t, pitch_rad=pitch, pitch_rate_radps=rate, front_x_m=obs.cradle_front_x_m,
@@ -327,7 +332,8 @@ def update_running(r: Running, obs: Observables, t, state) -> Running:
         altitude_m=obs.altitude_m, climb_rate_mps=obs.climb_rate_mps,
         separation_m=obs.separation_m, separation_rate_mps=obs.separation_rate_mps,
         max_pitch_rad=jnp.maximum(r.max_pitch_rad, jnp.where(local_max, jnp.maximum(peak_pitch, pitch), pitch)),
-        max_pitch_rate_radps=jnp.maximum(r.max_pitch_rate_radps, rate),
+        max_pitch_rate_radps=jnp.maximum(r.max_pitch_rate_radps, jnp.maximum(crest, rate)),
+        pitch_rate_before_radps=q1,
         min_ceiling_clearance_m=jnp.minimum(r.min_ceiling_clearance_m, jnp.minimum(dip, c2)),
         clearance_m=c2, clearance_before_m=c1,
         max_penetration_ratio=jnp.maximum(r.max_penetration_ratio, obs.penetration_ratio),
