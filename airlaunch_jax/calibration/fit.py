@@ -48,7 +48,9 @@ class Calibration:
     mode; residuals: {experiment: {label: normalised residuals at the mode}}; converged, steps,
     history (each evaluation's cost and values); prior_std, std_ratio, identifiable: per path;
     information: (eigenvalues, eigenvectors in standard coordinates, columns), largest first;
-    u, covariance_u: the mode and covariance in standard coordinates."""
+    u, covariance_u: the mode and the covariance in standard coordinates; mean_u: the
+    posterior's mean there (the mode under Laplace's approximation, the weighted mean of the
+    draws under importance sampling), the centre of the covariance."""
     paths: tuple
     priors: Dispersions
     values: dict
@@ -75,6 +77,12 @@ class Calibration:
     ess: float | None = None                 # importance sampling: the effective sample size
     draws_u: np.ndarray | None = field(default=None, repr=False)
     weights: np.ndarray | None = field(default=None, repr=False)
+    mean_u: np.ndarray | None = None
+
+    @property
+    def centre_u(self):
+        """The centre of `covariance_u` in standard coordinates (`mean_u`, else the mode)."""
+        return self.u if self.mean_u is None else self.mean_u
 
     def table(self):
         """Markdown: each path's prior, its mode, posterior mean +- std and the std ratio."""
@@ -250,11 +258,13 @@ def calibrate(scenario, priors, experiments, *, max_steps=40, rtol=1e-6, atol=1e
         for i, (p, d) in enumerate(zip(paths, dists)):
             mean[p], std[p] = marginal_moments(d, u[i], math.sqrt(cov_u[i, i]))
     ess = draws_u = weights = None
+    mean_u = u
     if drawn is not None:
         draws_u, weights, ess, _ = drawn
         with jax_float64():
             m_x, sd, cov, cov_u = weighted_moments(dists, draws_u, weights)
         mean, std = dict(zip(paths, map(float, m_x))), dict(zip(paths, map(float, sd)))
+        mean_u = weights @ draws_u
         corr = cov / np.outer(sd, sd) if np.all(sd > 0) else np.full_like(cov, np.nan)
     prior_std = priors.spreads()
     ratio = {p: std[p] / prior_std[p] for p in paths}
@@ -269,4 +279,4 @@ def calibrate(scenario, priors, experiments, *, max_steps=40, rtol=1e-6, atol=1e
         identifiable={p: ratio[p] < unidentifiable_ratio for p in paths},
         information=(lam[order], vec[:, order]), u=u, covariance_u=cov_u, cost=0.5 * float(r @ r),
         seconds=time.perf_counter() - t0, message=str(message), experiments=experiments, method=method,
-        ess=ess, draws_u=draws_u, weights=weights)
+        ess=ess, draws_u=draws_u, weights=weights, mean_u=np.asarray(mean_u, float))

@@ -1,6 +1,6 @@
 """Priors in standard coordinates: each prior maps a standard normal u to its field's value.
 
-The calibration works in u, where every prior is N(0, 1): x = F^-1(Phi(u)), the probability
+The calibration works in u (`model.standard`), where every prior is N(0, 1): x = F^-1(Phi(u)), the probability
 integral transform (e.g. Gelman et al., Bayesian Data Analysis, 3rd ed., 2013, sec. 1.9 on
 changes of variables). The negative log prior is then |u|^2 / 2 and the posterior's mode is a
 least-squares problem in which the prior enters as the residuals u. A uniform or truncated
@@ -15,9 +15,11 @@ import math
 
 import jax.numpy as jnp
 import numpy as np
-from jax.scipy.special import ndtr, ndtri
 
 from ..model.dispersions import DispersionError, Fixed, Normal, TruncatedNormal, Uniform
+from ..model.standard import from_standard, to_standard
+
+__all__ = ["check_prior", "from_standard", "to_standard", "marginal_moments"]
 
 # Gauss-Hermite (probabilists') nodes and weights for a marginal's moments through the
 # transform: exact for polynomials of degree 2 * 20 - 1 in u
@@ -32,40 +34,6 @@ def check_prior(path, dist):
     if not isinstance(dist, (Normal, TruncatedNormal, Uniform)):
         raise DispersionError(f"{path}: expected a Normal, TruncatedNormal or Uniform prior; got "
                               f"{type(dist).__name__}")
-
-
-def from_standard(dist, u):
-    """The field's value at standard coordinate u (traceable)."""
-    if isinstance(dist, Normal):
-        return dist.mean + dist.std * u
-    if isinstance(dist, Uniform):
-        return dist.lo + (dist.hi - dist.lo) * ndtr(u)
-    a, b = (dist.lo - dist.mean) / dist.std, (dist.hi - dist.mean) / dist.std
-    pa, pb = _phi(a), _phi(b)
-    p = pa + (pb - pa) * ndtr(u)
-    # keep p off 0 and 1, where ndtri is infinite (u beyond about +-8)
-    p = jnp.clip(p, pa + 1e-15 * (pb - pa), pb - 1e-15 * (pb - pa))
-    return dist.mean + dist.std * ndtri(p)
-
-
-def to_standard(dist, x):
-    """The standard coordinate of a value inside the prior's support (host floats)."""
-    x = float(x)
-    if isinstance(dist, Normal):
-        return (x - dist.mean) / dist.std
-    lo, hi = dist.support()
-    if not lo < x < hi:
-        raise DispersionError(f"{x!r} lies outside the prior's support ({lo:g}, {hi:g})")
-    if isinstance(dist, Uniform):
-        p = (x - dist.lo) / (dist.hi - dist.lo)
-    else:
-        a, b = (dist.lo - dist.mean) / dist.std, (dist.hi - dist.mean) / dist.std
-        p = (_phi((x - dist.mean) / dist.std) - _phi(a)) / (_phi(b) - _phi(a))
-    return float(ndtri(np.float64(p)))
-
-
-def _phi(z):
-    return 0.5 * (1.0 + math.erf(z / math.sqrt(2.0)))
 
 
 def marginal_moments(dist, u_mean, u_std):

@@ -62,7 +62,7 @@ def posterior_json(cal):
     lam, vec = cal.information
     return {"paths": list(cal.paths), "map": cal.values, "mean": cal.mean, "std": cal.std,
             "covariance": cal.covariance.tolist(), "correlation": cal.correlation.tolist(),
-            "u": cal.u.tolist(), "covariance_u": cal.covariance_u.tolist(),
+            "u": cal.u.tolist(), "mean_u": cal.centre_u.tolist(), "covariance_u": cal.covariance_u.tolist(),
             "prior_std": cal.prior_std, "std_ratio": cal.std_ratio, "identifiable": cal.identifiable,
             "information_eigenvalues": lam.tolist(), "information_directions": vec.tolist(),
             "converged": cal.converged, "steps": cal.steps, "cost": cal.cost, "seconds": cal.seconds,
