@@ -6,8 +6,11 @@ from .model.scenario import (Aero, Carrier, Chute, ChuteModel, Hold, Scenario, S
                              default_scenario)
 from .model.dispersions import (DispersionError, Dispersions, Fixed, Normal, TruncatedNormal, Uniform,
                                 default_dispersions, load_dispersions)
+from .model.epistemic import (Epistemic, EpistemicError, Joint, default_epistemic, from_calibration,
+                              load_epistemic)
 from .crosscheck.mjcf import to_mjcf
 from .montecarlo import MonteCarloResult, SuccessCriteria, failure_drivers, monte_carlo
+from .montecarlo.nested import Band, band, fix_epistemic, value_of_knowing
 from .design.optimise import Objective, OptimiseError, Optimum, loss, optimise
 from .io.scenario_toml import load_scenario, save_scenario
 from .sim.metrics import Metrics, metrics
@@ -32,4 +35,6 @@ __all__ = ["Aero", "Carrier", "Chute", "ChuteModel", "Hold", "Scenario", "Sim", 
            "Objective", "OptimiseError", "Optimum", "loss", "optimise",
            "wake_velocity", "FittedWake", "FitReport", "WakeTable", "WakeTableError", "fit_wake",
            "load_fitted_wake", "load_wake_table", "save_fitted_wake", "Options", "OptionsError",
-           "Experiment", "ExperimentError", "Series", "Statement", "load_experiments", "Calibration", "calibrate"]
+           "Experiment", "ExperimentError", "Series", "Statement", "load_experiments", "Calibration", "calibrate",
+           "Epistemic", "EpistemicError", "Joint", "default_epistemic", "from_calibration", "load_epistemic",
+           "Band", "band", "fix_epistemic", "value_of_knowing"]

@@ -11,7 +11,16 @@ def add_parser(subparsers):
                     help="scenario file (default: the built-in default scenario)")
     mc.add_argument("--dispersions", metavar="D.toml", default=None,
                     help="dispersions file (default: airlaunch_jax/data/default_dispersions.toml)")
-    mc.add_argument("-n", type=int, required=True, help="number of samples")
+    mc.add_argument("-n", type=int, required=True,
+                    help="number of samples (with --epistemic: flights per epistemic draw)")
+    mc.add_argument("--epistemic", metavar="E.toml", default=None,
+                    help="nested run: what we do not know, drawn --draws times, each with n flights of the "
+                         "dispersions ('default' = airlaunch_jax/data/default_epistemic.toml)")
+    mc.add_argument("--draws", type=int, default=100, metavar="K", help="epistemic draws of a nested run (default 100)")
+    mc.add_argument("--fix", action="append", default=[], metavar="PATH=VALUE",
+                    help="nested run: an epistemic parameter taken as known (the others drawn given it); repeatable")
+    mc.add_argument("--tolerance", action="append", default=[], metavar="PATH=STD",
+                    help="nested run: what to measure next also for the parameter measured to this standard error")
     mc.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     mc.add_argument("--out", metavar="DIR", required=True, help="output folder (new, empty, or the run to resume)")
     mc.add_argument("--resume", action="store_true", help="finish the interrupted run in --out")
@@ -55,11 +64,36 @@ def cmd_montecarlo(args):
         criteria = SuccessCriteria(pitch_min_deg=args.pitch_window[0], pitch_max_deg=args.pitch_window[1],
                                    max_ignition_rate_dps=args.max_rate, min_clearance_m=args.min_clearance,
                                    min_separation_m=args.min_separation)
-        print(f"monte carlo: {args.n} samples of {args.scenario or 'the built-in default scenario'} "
-              f"under {args.dispersions or 'the default dispersions'}, seed {args.seed}, into {args.out}/",
-              flush=True)
+        epi, tolerances = None, {}
+        if args.epistemic is not None:
+            from ..model.epistemic import default_epistemic, load_epistemic
+            from ..montecarlo.nested import fix_epistemic
+            epi = (default_epistemic() if args.epistemic == "default"
+                   else load_epistemic(args.epistemic, scenario, disp))
+            for item in args.fix:
+                path, value = _pair(item, "--fix")
+                scenario, disp, epi = fix_epistemic(scenario, disp, epi, path, value)
+                if epi is None:
+                    raise MonteCarloError(f"--fix {item}: no epistemic parameter is left to draw; run without "
+                                          "--epistemic")
+            for item in args.tolerance:
+                path, value = _pair(item, "--tolerance")
+                if path not in epi.paths:
+                    raise MonteCarloError(f"--tolerance {item}: '{path}' is not among the epistemic paths "
+                                          f"{', '.join(epi.paths)}")
+                if not value > 0:
+                    raise MonteCarloError(f"--tolerance {item}: the standard error must be > 0")
+                tolerances[path] = value
+        elif args.fix or args.tolerance:
+            raise MonteCarloError("--fix and --tolerance need --epistemic")
+        what = (f"{args.draws} epistemic draws x {args.n} flights" if epi is not None else f"{args.n} samples")
+        print(f"monte carlo: {what} of {args.scenario or 'the built-in default scenario'} "
+              f"under {args.dispersions or 'the default dispersions'}"
+              + (f" and {args.epistemic if args.epistemic != 'default' else 'the default epistemic distribution'}"
+                 if epi is not None else "") + f", seed {args.seed}, into {args.out}/", flush=True)
         result = monte_carlo(scenario, disp, args.n, seed=args.seed, out=args.out,
-                             chunk_size=args.chunk_size, resume=args.resume, criteria=criteria)
+                             chunk_size=args.chunk_size, resume=args.resume, criteria=criteria,
+                             epistemic=epi, n_epistemic=args.draws if epi is not None else None)
     except (ScenarioError, MonteCarloError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -67,12 +101,16 @@ def cmd_montecarlo(args):
         print(f"process {args.process_id}: its chunks are done; process 0 writes the report")
         return 0
     drivers = None
-    if args.drivers > 0:
+    if epi is not None and args.drivers > 0:
+        print("drivers of failure: not ranked for a nested run (what to measure next ranks the epistemic "
+              "parameters instead)", flush=True)
+    elif args.drivers > 0:
         print(f"drivers of failure: gradients of the success margin over {min(args.drivers, result.n)} "
               "samples ...", flush=True)
         drivers = failure_drivers(scenario, disp, result, n_grad=args.drivers)
     summary = summarise(result)        # streamed from the table on disk: memory independent of n
-    paths = write_report(result, scenario, disp, args.out, drivers, summary=summary)
+    paths = write_report(result, scenario, disp, args.out, drivers, summary=summary, epistemic=epi,
+                         tolerances=tolerances)
     with open(paths[0]) as f:
         print(f.read())
     n_bad = summary.non_finite
@@ -80,3 +118,14 @@ def cmd_montecarlo(args):
         print(f"note: {n_bad} samples went non-finite; they are kept, flagged and counted as failures.")
     print("wrote " + ", ".join(paths) + f" and the table in {args.out}/table/")
     return 0
+
+
+def _pair(item, flag):
+    from ..montecarlo import MonteCarloError
+    path, sep, value = item.partition("=")
+    try:
+        if not sep:
+            raise ValueError
+        return path.strip(), float(value)
+    except ValueError:
+        raise MonteCarloError(f"{flag} {item!r}: expected PATH=VALUE, e.g. vehicle.cg_from_nozzle_fraction=0.443") from None

@@ -193,6 +193,9 @@ class Problem:
     max_failure_probability: float = 0.05  # [est] allowance of the chance constraint
     segments: int | None = None          # checkpointed segments (reverse mode); None: one scan
     options: Options = DEFAULT           # how the programs compile ("auto" stages: the loop here)
+    epistemic: object = None             # an Epistemic: robust across both kinds (n_epistemic draws)
+    n_epistemic: int = 8
+    tail: float = 0.1                    # the chance constraint on the worst tail of the draws
 
     def design(self, x):
         return _design(self.scenario, self.paths, x)
@@ -202,8 +205,9 @@ class Problem:
         dispersions' structure, the sample count, the criteria and constraint constants, the
         segments and the options it compiles with. Everything else is in `data()`."""
         structure = None if self.dispersions is None else self.dispersions.structure
+        nested = None if self.epistemic is None else (self.epistemic.structure, self.n_epistemic, self.tail)
         return (self.paths, structure, self.n_samples, self.criteria, self.chance_weight,
-                self.max_failure_probability, self.segments, self.options.resolved())
+                self.max_failure_probability, self.segments, self.options.resolved(), nested)
 
     def data(self):
         """The problem's numbers, the arguments of its compiled programs: the bounds, the
@@ -218,8 +222,13 @@ class Problem:
         else:
             numbers = {p: d.numbers() for p, d in self.dispersions.fields.items()}
             centres = {p: _centre(d) for p, d in self.dispersions.fields.items()}
+        e_numbers = None
+        if self.epistemic is not None:
+            mean, cov = self.epistemic.moments_u()
+            e_numbers = {"marginals": {p: d.numbers() for p, d in self.epistemic.marginals.items()},
+                         "mean_u": mean, "chol_u": np.linalg.cholesky(cov)}
         return {"lo": lo, "hi": hi, "objective": objective, "seed": self.seed, "numbers": numbers,
-                "centres": centres, "carrier_altitude_m": self.scenario.carrier.altitude_m}
+                "centres": centres, "carrier_altitude_m": self.scenario.carrier.altitude_m, "e_numbers": e_numbers}
 
     def value(self, u):
         """(loss, aux) at u; aux has x and, robust, the smooth failure probability."""
@@ -236,7 +245,7 @@ def _design(scenario, paths, x):
 def _value(spec, base, u, data):
     """Problem.value as a function of its spec (static), its base scenario and its numbers
     (`Problem.data`)."""
-    paths, structure, n_samples, criteria, chance_weight, max_failure, segments, options = spec
+    paths, structure, n_samples, criteria, chance_weight, max_failure, segments, options, nested = spec
     x = data["lo"] + (data["hi"] - data["lo"]) * jax.nn.sigmoid(u)
     objective = Objective(*data["objective"])
     if structure is None:
@@ -244,8 +253,18 @@ def _value(spec, base, u, data):
                                           options=options))
         return loss(m, objective, data["carrier_altitude_m"]), {"x": x, "metrics": m}
     # fixed dispersed draws (common random numbers) and each sample's gust key, as the Monte Carlo's
-    keys, values = jax.vmap(lambda i: draw_sample(structure, data["numbers"], data["seed"], i, u.dtype))(
-        jnp.arange(n_samples))
+    if nested is None:
+        keys, values = jax.vmap(lambda i: draw_sample(structure, data["numbers"], data["seed"], i, u.dtype))(
+            jnp.arange(n_samples))
+    else:
+        # sample i of epistemic draw k, as the nested Monte Carlo draws them
+        from ..model.epistemic import nested_values
+        e_structure, n_epistemic, tail = nested
+        ks = jnp.repeat(jnp.arange(n_epistemic), n_samples)
+        iis = jnp.tile(jnp.arange(n_samples), n_epistemic)
+        e_numbers = jax.tree_util.tree_map(lambda a: jnp.asarray(a, u.dtype), data["e_numbers"])
+        keys, values = jax.vmap(lambda k, i: nested_values(structure, data["numbers"], e_structure, e_numbers,
+                                                           data["seed"], k, i, u.dtype)[:2])(ks, iis)
     centres = data["centres"]
 
     def one(vals, key):
@@ -256,9 +275,19 @@ def _value(spec, base, u, data):
         return loss(m, objective, s.carrier.altitude_m), criteria.margin(m), m
     losses, margins, ms = jax.vmap(one, axis_name=BATCH_AXIS)(values, keys)
     p_fail = jnp.mean(jax.nn.sigmoid(-margins / 0.05))
-    over = ramp(p_fail - max_failure, 0.01)
-    total = jnp.mean(losses) + chance_weight * over
-    return total, {"x": x, "p_fail_smooth": p_fail, "mean_loss": jnp.mean(losses)}
+    if nested is None:
+        over = ramp(p_fail - max_failure, 0.01)
+        total = jnp.mean(losses) + chance_weight * over
+        return total, {"x": x, "p_fail_smooth": p_fail, "mean_loss": jnp.mean(losses)}
+    # robust across both kinds: each draw's smooth failure probability, and the mean of the
+    # worst `tail` fraction of them (the conditional value at risk, Rockafellar and Uryasev,
+    # J. Risk 2, 2000): the chance constraint holds on the draws' low tail of success
+    e_structure, n_epistemic, tail = nested
+    per_draw = jnp.mean(jax.nn.sigmoid(-margins / 0.05).reshape(n_epistemic, n_samples), axis=1)
+    worst = max(1, int(round(tail * n_epistemic)))
+    p_tail = jnp.mean(jnp.sort(per_draw)[-worst:])
+    total = jnp.mean(losses) + chance_weight * ramp(p_tail - max_failure, 0.01)
+    return total, {"x": x, "p_fail_smooth": p_fail, "p_fail_tail": p_tail, "mean_loss": jnp.mean(losses)}
 
 
 # Compiled programs, per (spec, what, base scenario) (`sim.programs`). The problem's numbers
@@ -274,8 +303,10 @@ _PROGRAMS = ProgramCache("optimiser", size=16)
 
 
 def _overwritten_to_zero(spec, scenario):
-    paths, structure = spec[0], spec[1]
-    for p in paths + (() if structure is None else tuple(q for q, _ in structure)):
+    paths, structure, nested = spec[0], spec[1], spec[-1]
+    over = paths + (() if structure is None else tuple(q for q, _ in structure))
+    over += () if nested is None else tuple(q for q, _ in nested[0])
+    for p in over:
         scenario = set_path(scenario, p, 0.0)
     return scenario
 
@@ -330,8 +361,14 @@ class Optimum:
 
 def optimise(scenario, variables, objective=None, dispersions=None, n_samples=256, steps=60, seed=0,
              method="lbfgs", learning_rate=0.3, mode="auto", grad_tol=1e-3, step_tol=1e-3,
-             progress=True, options=None) -> Optimum:
+             progress=True, options=None, epistemic=None, n_epistemic=8, tail=0.1) -> Optimum:
     """Minimise the loss over the design variables {path: (lo, hi)}; see the module docstring.
+
+    epistemic: an `Epistemic` (with `dispersions`): robust across both kinds. The loss is then
+    the mean over n_epistemic draws x n_samples flights each (the nested Monte Carlo's samples
+    of the same seed), and the chance constraint holds on the mean smooth failure probability
+    of the worst `tail` fraction of the draws (at least one): a low quantile of the success
+    probability over what we do not know, not its mean.
 
     method: "lbfgs" (optax.lbfgs, backtracking line search; the default: it follows the
     ignition window's narrow valley where Adam circles, see benchmarks/bench_optimise.py) or
@@ -354,6 +391,20 @@ def optimise(scenario, variables, objective=None, dispersions=None, n_samples=25
         dispersions.check(scenario)
         if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 1:
             raise OptimiseError(f"n_samples = {n_samples!r}: expected an integer >= 1")
+    if epistemic is not None:
+        from ..model.epistemic import Epistemic
+        if dispersions is None:
+            raise OptimiseError("epistemic: a design robust across both kinds needs the aleatory dispersions too")
+        if not isinstance(epistemic, Epistemic):
+            raise OptimiseError(f"epistemic: expected an Epistemic, got {type(epistemic).__name__}")
+        clash = [p for p in variables if p in epistemic.paths]
+        if clash:
+            raise OptimiseError(f"{clash[0]}: a design variable cannot be unknown as well (it is an epistemic path)")
+        epistemic.check(scenario, dispersions)
+        if isinstance(n_epistemic, bool) or not isinstance(n_epistemic, int) or n_epistemic < 1:
+            raise OptimiseError(f"n_epistemic = {n_epistemic!r}: expected an integer >= 1")
+        if isinstance(tail, bool) or not isinstance(tail, (int, float)) or not 0.0 < tail <= 1.0:
+            raise OptimiseError(f"tail = {tail!r}: expected a fraction in (0, 1]")
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
         raise OptimiseError(f"steps = {steps!r}: expected an integer >= 1")
     if method not in ("adam", "lbfgs"):
@@ -365,7 +416,8 @@ def optimise(scenario, variables, objective=None, dispersions=None, n_samples=25
     mode = ("forward" if len(paths) <= 4 else "reverse") if mode == "auto" else mode
     problem = Problem(scenario, paths, bounds, objective, dispersions, n_samples, seed,
                       segments=None if mode == "forward" else _segments(scenario),
-                      options=options_or_default(options))
+                      options=options_or_default(options), epistemic=epistemic, n_epistemic=int(n_epistemic),
+                      tail=float(tail))
     vg = _value_and_grad(problem, mode)
     dtype = jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
     x0 = np.array([float(get_path(scenario, p)) for p in paths])

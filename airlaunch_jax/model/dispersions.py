@@ -47,10 +47,23 @@ class DispersionError(ScenarioError):
 
 class _Drawn:
     """A distribution draws from its numbers (`numbers()`, host floats) with `draw`, a static
-    method that takes them as constants or as traced arguments alike (`sample_numbers`)."""
+    method that takes them as constants or as traced arguments alike (`sample_numbers`);
+    `centre(numbers)` is its location (mean, or the middle of a uniform) and
+    `shifted(numbers, d)` the numbers of the same distribution moved by d (bounds included),
+    both traceable: how a flight-to-flight scatter is centred on an epistemic draw."""
 
     def sample(self, key, dtype):
         return self.draw(self.numbers(), key, dtype)
+
+    def location(self):
+        """The distribution's centre (host float)."""
+        return float(self.centre(self.numbers()))
+
+    def moved(self, d):
+        """The same distribution moved by d (host floats): its bounds move too."""
+        if isinstance(self, TruncatedNormal):
+            return TruncatedNormal(self.mean + d, self.std, self.lo + d, self.hi + d)
+        return type(self)(*self.shifted(self.numbers(), d))
 
 
 @dataclass(frozen=True)
@@ -65,6 +78,14 @@ class Normal(_Drawn):
     def draw(numbers, key, dtype):
         mean, std = numbers
         return mean + std * jax.random.normal(key, (), dtype)
+
+    @staticmethod
+    def centre(numbers):
+        return numbers[0]
+
+    @staticmethod
+    def shifted(numbers, d):
+        return (numbers[0] + d, numbers[1])
 
     def support(self):
         return self.mean - NORMAL_REACH_STD * self.std, self.mean + NORMAL_REACH_STD * self.std
@@ -93,6 +114,15 @@ class TruncatedNormal(_Drawn):
     def draw(numbers, key, dtype):
         mean, std, a, b = numbers
         return mean + std * jax.random.truncated_normal(key, a, b, (), dtype)
+
+    @staticmethod
+    def centre(numbers):
+        return numbers[0]
+
+    @staticmethod
+    def shifted(numbers, d):
+        # the standardised bounds move with the mean: the bounds shift by d too
+        return (numbers[0] + d,) + tuple(numbers[1:])
 
     def support(self):
         return self.lo, self.hi
@@ -131,6 +161,14 @@ class Uniform(_Drawn):
         lo, hi = numbers
         return jax.random.uniform(key, (), dtype, minval=lo, maxval=hi)
 
+    @staticmethod
+    def centre(numbers):
+        return 0.5 * (numbers[0] + numbers[1])
+
+    @staticmethod
+    def shifted(numbers, d):
+        return (numbers[0] + d, numbers[1] + d)
+
     def support(self):
         return self.lo, self.hi
 
@@ -154,6 +192,14 @@ class Fixed(_Drawn):
     @staticmethod
     def draw(numbers, key, dtype):
         return jnp.asarray(numbers[0], dtype)
+
+    @staticmethod
+    def centre(numbers):
+        return numbers[0]
+
+    @staticmethod
+    def shifted(numbers, d):
+        return (numbers[0] + d,)
 
     def support(self):
         return self.value, self.value

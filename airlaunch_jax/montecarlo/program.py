@@ -83,21 +83,52 @@ def _batch_fn(dispersions, block, options=None):
             return values, run_sample(base, dispersions, values, key, BATCH_AXIS, opts)
         vone = jax.vmap(one, in_axes=(0, None, None, None), axis_name=BATCH_AXIS)
 
-        def local(idx, seed, base, numbers, n_blocks):
-            # a loop over blocks whose trip count XLA cannot see: it is never unrolled or
-            # removed (a one-trip loop would be, and its body compiled differently)
-            blocks = idx.reshape(-1, block)
-            shapes = jax.eval_shape(vone, blocks[0], seed, base, numbers)
-            out0 = jax.tree_util.tree_map(lambda a: jnp.zeros((blocks.shape[0],) + a.shape, a.dtype), shapes)
-
-            def body(j, out):
-                res = vone(blocks[j], seed, base, numbers)
-                return jax.tree_util.tree_map(lambda o, r: jax.lax.dynamic_update_index_in_dim(o, r, j, 0),
-                                              out, res)
-            out = jax.lax.fori_loop(0, n_blocks, body, out0)
-            return jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), out)
-        return jax.jit(local)
+        return jax.jit(_in_blocks(vone, block))
     return _BATCH.get((structure, block, opts, jnp.dtype(dtype).name), build)
+
+
+def _in_blocks(vone, block):
+    """fn(idx, *args, n_blocks): `vone(indices, *args)` over `idx` in blocks of `block`, one
+    block after another in a loop."""
+    def local(idx, *args):
+        *args, n_blocks = args
+        # a loop over blocks whose trip count XLA cannot see: it is never unrolled or
+        # removed (a one-trip loop would be, and its body compiled differently)
+        blocks = idx.reshape(-1, block)
+        shapes = jax.eval_shape(vone, blocks[0], *args)
+        out0 = jax.tree_util.tree_map(lambda a: jnp.zeros((blocks.shape[0],) + a.shape, a.dtype), shapes)
+
+        def body(j, out):
+            res = vone(blocks[j], *args)
+            return jax.tree_util.tree_map(lambda o, r: jax.lax.dynamic_update_index_in_dim(o, r, j, 0),
+                                          out, res)
+        out = jax.lax.fori_loop(0, n_blocks, body, out0)
+        return jax.tree_util.tree_map(lambda x: x.reshape((-1,) + x.shape[2:]), out)
+    return local
+
+
+def _nested_batch_fn(dispersions, epistemic, block, options=None):
+    """The nested run's program, as `_batch_fn`: called as fn(idx, seed, base, numbers,
+    e_numbers, n_inner, n_blocks), row j = k * n_inner + i being sample i of epistemic draw k
+    (`model.epistemic.nested_values`); returns (inputs, epistemic draws, metrics). Cached per
+    (both structures, block, options, float precision)."""
+    from ..model.epistemic import apply_values, nested_values
+    opts = batch_options(options)
+    structure, e_structure = dispersions.structure, epistemic.structure
+    dtype = _float_dtype()
+
+    def build():
+        def one(j, seed, base, numbers, e_numbers, n_inner):
+            k = j // n_inner
+            key, values, theta = nested_values(structure, numbers, e_structure, e_numbers, seed, k, j - k * n_inner,
+                                               dtype)
+            m = metrics_of_running(run_to_end(apply_values(base, values), jax.random.fold_in(key, TURBULENCE_SALT),
+                                              axis_name=BATCH_AXIS, options=opts))
+            return values, theta, m
+        vone = jax.vmap(one, in_axes=(0, None, None, None, None, None), axis_name=BATCH_AXIS)
+        return jax.jit(_in_blocks(vone, block))
+    return _BATCH.get(("nested", structure, e_structure, block, opts, jnp.dtype(dtype).name), build)
+
 
 
 def _on_devices(devices, *args):

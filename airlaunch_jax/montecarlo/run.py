@@ -13,8 +13,8 @@ from ..model.dispersions import Dispersions, DispersionError
 from ..model.validation import validate
 from ..sim.metrics import FLAGS, NAMES
 from .criteria import MonteCarloError, SuccessCriteria
-from .program import (_batch_fn, _float_dtype, batch_options, _on_devices, _run_chunk, default_block_size,
-                      default_chunk_size)
+from .program import (_batch_fn, _float_dtype, _nested_batch_fn, batch_options, _on_devices, _run_chunk,
+                      default_block_size, default_chunk_size)
 from .result import MonteCarloResult, _result_from_table
 from .intervals import wilson_interval
 from .store import (_column_dtype, _join_folder, _manifest, _open_folder, _progress_path, _wait_for_others,
@@ -36,8 +36,15 @@ def _progress_printer(progress):
 
 def monte_carlo(scenario, dispersions: Dispersions, n: int, seed: int = 0, out=None,
                 chunk_size=None, resume=False, criteria=None, progress=True,
-                block_size=None, devices=None, processes=None, wait_s=600.0, options=None) -> MonteCarloResult:
+                block_size=None, devices=None, processes=None, wait_s=600.0, options=None,
+                epistemic=None, n_epistemic=None) -> MonteCarloResult:
     """Run n dispersed extractions of `scenario`; see the module docstring.
+
+    epistemic: an `Epistemic` (what we do not know) for a nested run: n_epistemic draws from
+    it, each with n flights of the aleatory `dispersions` (n_epistemic * n rows in all, row
+    k * n + i being sample i of draw k; `model.epistemic` says how they are drawn). One
+    program, chunked, resumable and bitwise the same for any chunk size, as a plain run; the
+    result's `draw_counts()` gives each draw's success probability (`montecarlo.nested`).
 
     out: folder for the per-sample table (written after each chunk); None keeps it in memory.
     chunk_size: samples per chunk, the unit of writing and resuming (None: `default_chunk_size`).
@@ -65,6 +72,21 @@ def monte_carlo(scenario, dispersions: Dispersions, n: int, seed: int = 0, out=N
         raise DispersionError(f"dispersions: expected a Dispersions, got {type(dispersions).__name__}")
     validate(scenario)
     dispersions.check(scenario)
+    if epistemic is not None:
+        from ..model.epistemic import Epistemic, EpistemicError
+        if not isinstance(epistemic, Epistemic):
+            raise EpistemicError(f"epistemic: expected an Epistemic, got {type(epistemic).__name__}")
+        if isinstance(n_epistemic, bool) or not isinstance(n_epistemic, (int, np.integer)) or n_epistemic < 1:
+            raise MonteCarloError(f"n_epistemic = {n_epistemic!r}: expected an integer >= 1 with an epistemic "
+                                  "distribution")
+        epistemic.check(scenario, dispersions)
+        if int(n) * int(n_epistemic) >= 2**31:
+            raise MonteCarloError(f"n x n_epistemic = {int(n) * int(n_epistemic)}: at most 2**31 - 1 rows")
+    elif n_epistemic is not None:
+        raise MonteCarloError(f"n_epistemic = {n_epistemic!r} needs an epistemic distribution")
+    n_inner = int(n)
+    K = 1 if epistemic is None else int(n_epistemic)
+    n = n_inner * K
     process, n_proc = (jax.process_index(), jax.process_count()) if processes is None else processes
     if not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in (process, n_proc)) \
             or not 0 <= process < n_proc:
@@ -90,7 +112,7 @@ def monte_carlo(scenario, dispersions: Dispersions, n: int, seed: int = 0, out=N
     # buffers is 1 (XLA compiles such a loop differently); only blocks_needed are computed
     padded = max(blocks_needed, 2) * n_dev * block
     opts = batch_options(options)
-    manifest = _manifest(scenario, dispersions, n, seed, chunk_size, block, opts)
+    manifest = _manifest(scenario, dispersions, n, seed, chunk_size, block, opts, epistemic, K)
     columns = manifest["columns"]
     if out is not None:
         out = os.fspath(out)
@@ -105,11 +127,18 @@ def monte_carlo(scenario, dispersions: Dispersions, n: int, seed: int = 0, out=N
             raise MonteCarloError("resume needs an out folder")
         cols = {c: np.zeros(n, _column_dtype(c, manifest["float_dtype"])) for c in columns}
         done = set()
+    input_paths = [c[len("input."):] for c in columns if c.startswith("input.")]
     n_chunks = -(-n // chunk_size)
-    fn = _batch_fn(dispersions, block, opts)
     pool = ThreadPoolExecutor(max_workers=n_dev)
-    placed = _on_devices(devices, np.asarray(seed, np.uint32), scenario, dispersions.numbers(_float_dtype()),
-                         np.asarray(blocks_needed, np.int32))
+    if epistemic is None:
+        fn = _batch_fn(dispersions, block, opts)
+        placed = _on_devices(devices, np.asarray(seed, np.uint32), scenario, dispersions.numbers(_float_dtype()),
+                             np.asarray(blocks_needed, np.int32))
+    else:
+        fn = _nested_batch_fn(dispersions, epistemic, block, opts)
+        placed = _on_devices(devices, np.asarray(seed, np.uint32), scenario, dispersions.numbers(_float_dtype()),
+                             epistemic.numbers(_float_dtype()), np.asarray(n_inner, np.int32),
+                             np.asarray(blocks_needed, np.int32))
     show = _progress_printer(progress)
     successes = 0
     counted = 0
@@ -124,10 +153,16 @@ def monte_carlo(scenario, dispersions: Dispersions, n: int, seed: int = 0, out=N
         if c in done or c % n_proc != process:
             continue
         lo, hi = c * chunk_size, min(n, (c + 1) * chunk_size)
-        values, m = _run_chunk(fn, devices, np.arange(lo, lo + padded, dtype=np.int32), placed, pool)
+        out_chunk = _run_chunk(fn, devices, np.arange(lo, lo + padded, dtype=np.int32), placed, pool)
         k = hi - lo
         chunk = {"index": np.arange(lo, hi, dtype=np.int64)}
-        chunk.update({f"input.{p}": np.asarray(values[p])[:k] for p in dispersions.paths})
+        if epistemic is None:
+            values, m = out_chunk
+        else:
+            values, theta, m = out_chunk
+            chunk["draw"] = (np.arange(lo, hi) // n_inner).astype(np.int32)
+            chunk.update({f"epistemic.{p}": np.asarray(theta[p])[:k] for p in epistemic.paths})
+        chunk.update({f"input.{p}": np.asarray(values[p])[:k] for p in input_paths})
         chunk.update({f"metric.{name}": np.asarray(getattr(m, name))[:k] for name in NAMES})
         chunk.update({f"flag.{f}": np.asarray(getattr(m, f))[:k] for f in FLAGS})
         for col, v in chunk.items():
@@ -149,7 +184,8 @@ def monte_carlo(scenario, dispersions: Dispersions, n: int, seed: int = 0, out=N
         rate = ran / elapsed
         p_lo, p_hi = wilson_interval(successes, counted)
         eta = (n - counted) / rate if rate > 0 else float("nan")
-        show(f"monte carlo: {counted}/{n} samples, {rate:.1f} samples/s, success "
+        draws = "" if epistemic is None else f" ({counted // n_inner}/{K} epistemic draws)"
+        show(f"monte carlo: {counted}/{n} samples{draws}, {rate:.1f} samples/s, {'pooled ' if draws else ''}success "
              f"{successes / counted:.4f} [{float(p_lo):.4f}, {float(p_hi):.4f}], eta {eta:.0f} s",
              **({"final": counted == n} if not callable(progress) and progress else {}))
     pool.shutdown()
@@ -159,4 +195,4 @@ def monte_carlo(scenario, dispersions: Dispersions, n: int, seed: int = 0, out=N
         if n_proc > 1:
             _wait_for_others(out, n_chunks, wait_s, show)
         return load_result(out, criteria)
-    return _result_from_table(cols, seed, criteria, None)
+    return _result_from_table(cols, seed, criteria, None, K)

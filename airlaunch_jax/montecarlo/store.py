@@ -20,26 +20,38 @@ FORMAT = "airlaunch_jax monte carlo table, version 1"
 FIGURE_SAMPLES = 200_000   # a larger run's figures and rank correlations use its first this many samples
 
 
-def _columns(dispersions):
-    return (["index"] + [f"input.{p}" for p in dispersions.paths] + [f"metric.{m}" for m in NAMES]
-            + [f"flag.{f}" for f in FLAGS])
+def _columns(dispersions, epistemic=None):
+    """The table's columns; a nested run adds its epistemic draw's index (`draw`) and value
+    (`epistemic.<path>`) per row, and its inputs are every path either kind draws."""
+    if epistemic is None:
+        return (["index"] + [f"input.{p}" for p in dispersions.paths] + [f"metric.{m}" for m in NAMES]
+                + [f"flag.{f}" for f in FLAGS])
+    inputs = sorted(set(dispersions.paths) | set(epistemic.paths))
+    return (["index", "draw"] + [f"input.{p}" for p in inputs] + [f"epistemic.{p}" for p in epistemic.paths]
+            + [f"metric.{m}" for m in NAMES] + [f"flag.{f}" for f in FLAGS])
 
 
 def _column_dtype(name, float_dtype):
     if name == "index":
         return np.int64
+    if name == "draw":
+        return np.int32
     if name.startswith("flag."):
         return np.bool_
     return np.dtype(float_dtype)
 
 
-def _manifest(scenario, dispersions, n, seed, chunk_size, block, options):
-    """What fixes a run's bits; `options` as compiled (`program.batch_options`, "auto" resolved)."""
+def _manifest(scenario, dispersions, n, seed, chunk_size, block, options, epistemic=None, n_epistemic=1):
+    """What fixes a run's bits; `options` as compiled (`program.batch_options`, "auto" resolved).
+    n: the table's rows (a nested run's n_epistemic draws times its samples per draw)."""
+    from ..model.epistemic import epistemic_to_toml
     return {"format": FORMAT, "n": n, "seed": seed, "chunk_size": chunk_size, "block_size": block,
             "float_dtype": np.dtype(_float_dtype()).name, "options": options.as_dict(),
             "scenario_toml": scenario_to_toml(scenario),
             "dispersions_toml": dispersions_to_toml(dispersions),
-            "columns": _columns(dispersions)}
+            "epistemic_toml": None if epistemic is None else epistemic_to_toml(epistemic),
+            "n_epistemic": int(n_epistemic),
+            "columns": _columns(dispersions, epistemic)}
 
 
 def _write_json_atomic(path, data):
@@ -126,8 +138,10 @@ def _open_folder(out, manifest, resume):
                 raise MonteCarloError(f"out = {out!r}: cannot resume, the run's options.{name} is "
                                       f"{stored.get(name)!r} there, {value!r} here (pass options with "
                                       f"{name}={stored.get(name)!r}, or choose an empty folder)")
-        for key in ("n", "seed", "chunk_size", "block_size", "float_dtype", "scenario_toml", "dispersions_toml",
-                    "columns"):
+        old.setdefault("epistemic_toml", None)      # a run stored before nested runs existed
+        old.setdefault("n_epistemic", 1)
+        for key in ("n_epistemic", "epistemic_toml", "n", "seed", "chunk_size", "block_size", "float_dtype",
+                    "scenario_toml", "dispersions_toml", "columns"):
             if old.get(key) != manifest[key]:
                 shown = "differs" if key.endswith("toml") or key == "columns" else \
                     f"is {old.get(key)!r} there, {manifest[key]!r} here"
@@ -176,7 +190,8 @@ def load_result(out, criteria=None) -> MonteCarloResult:
         rows = np.concatenate([np.arange(c * cs, min(n, (c + 1) * cs)) for c in done]) if done else \
             np.zeros(0, int)
         table = {c: np.asarray(v[rows]) for c, v in cols.items()}
-    return _result_from_table(table, manifest["seed"], criteria or SuccessCriteria(), out)
+    return _result_from_table(table, manifest["seed"], criteria or SuccessCriteria(), out,
+                              manifest.get("n_epistemic", 1))
 
 
 def load_head(out, rows=FIGURE_SAMPLES, criteria=None) -> MonteCarloResult:
@@ -194,7 +209,8 @@ def load_head(out, rows=FIGURE_SAMPLES, criteria=None) -> MonteCarloResult:
             parts[c].append(table.read(c, lo, hi))
         left -= hi - lo
     cols = {c: (np.concatenate(v) if v else np.zeros(0, table.dtypes[c])) for c, v in parts.items()}
-    return _result_from_table(cols, table.manifest["seed"], criteria or SuccessCriteria(), None)
+    return _result_from_table(cols, table.manifest["seed"], criteria or SuccessCriteria(), None,
+                              table.manifest.get("n_epistemic", 1))
 
 
 def _wait_for_others(out, n_chunks, wait_s, show):
@@ -222,7 +238,10 @@ def _head(result, rows=FIGURE_SAMPLES):
     return MonteCarloResult(index=np.asarray(result.index[:rows]),
                             inputs={p: np.asarray(v[:rows]) for p, v in result.inputs.items()},
                             metrics=Metrics(**{k: np.asarray(v[:rows]) for k, v in result.metrics_dict().items()}),
-                            seed=result.seed, criteria=result.criteria, out=None)
+                            seed=result.seed, criteria=result.criteria, out=None,
+                            draw=None if result.draw is None else np.asarray(result.draw[:rows]),
+                            epistemic={p: np.asarray(v[:rows]) for p, v in result.epistemic.items()},
+                            n_epistemic=result.n_epistemic)
 
 
 class _TableReader:
