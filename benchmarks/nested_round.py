@@ -39,6 +39,8 @@ def main(argv=None):
     ap.add_argument("--draws", type=int, default=1000)
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--small", action="store_true", help="a smoke run on the CPU: every size cut down")
+    ap.add_argument("--steps", nargs="+", default=["time", "designs", "fixed", "known"],
+                    choices=["time", "designs", "fixed", "known"], help="the steps to run (default: all)")
     args = ap.parse_args(argv)
     Z = SMALL if args.small else FULL
     if args.small:
@@ -71,7 +73,7 @@ def main(argv=None):
 
     # 1. the 1,000 x 1,000 run, timed
     first = None
-    if left() > STEP_ESTIMATE_S["time"]:
+    if "time" in args.steps and left() > STEP_ESTIMATE_S["time"]:
         say(f"step time: {args.draws} x {args.n} nested, seed 0")
         t0 = time.perf_counter()
         first = monte_carlo(s, d, args.n, seed=0, epistemic=e, n_epistemic=args.draws, block_size=Z["block"],
@@ -85,7 +87,9 @@ def main(argv=None):
         knowing = value_of_knowing(first, e, {CG: 0.001})
         report["steps"]["time"] = {"rows": first.n, "first_call_s": t_first, "second_run_s": t_second,
                                    "flights_per_s": first.n / t_second, "band_seed0": b.table(),
-                                   "band_seed1": b1.table(), "knowing": knowing}
+                                   "band_seed1": b1.table(), "knowing": knowing,
+                                   "p_seed0": b.p.tolist(), "p_seed1": b1.p.tolist(),
+                                   "theta_seed0": {k: v.tolist() for k, v in first.draw_values().items()}}
         md += [f"## 1. {args.draws:,} x {args.n:,}, timed", "",
                f"{first.n:,} flights ({args.draws} epistemic draws x {args.n} flights, blocks of {Z['block']:,}): "
                f"{t_first:.1f} s with compilation (seed 0), {t_second:.1f} s compiled (seed 1): "
@@ -101,7 +105,7 @@ def main(argv=None):
         save()
 
     # 2. the designs over fresh samples of both kinds
-    if os.path.exists(args.designs) and left() > STEP_ESTIMATE_S["designs"]:
+    if "designs" in args.steps and os.path.exists(args.designs) and left() > STEP_ESTIMATE_S["designs"]:
         from airlaunch_jax.studies.robust import evaluate, table
         with open(args.designs) as f:
             designs = json.load(f)["designs"]
@@ -113,7 +117,7 @@ def main(argv=None):
         save()
 
     # 3. the CG known: the band by running again, against the conditioning estimate
-    if first is not None and left() > STEP_ESTIMATE_S["fixed"]:
+    if "fixed" in args.steps and first is not None and left() > STEP_ESTIMATE_S["fixed"]:
         say("step fixed: the CG known")
         cgs = np.quantile(first.draw_values()[CG], [0.1, 0.5, 0.9])
         est = next(r for r in report["steps"]["time"]["knowing"] if r["path"] == CG)
@@ -136,7 +140,7 @@ def main(argv=None):
         save()
 
     # 4. the known answer at scale
-    if left() > STEP_ESTIMATE_S["known"]:
+    if "known" in args.steps and left() > STEP_ESTIMATE_S["known"]:
         say("step known: bisection against 50 x 2,000")
         report["steps"]["known"] = known_answer(s, *Z["known"], Z["small_block"])
         k = report["steps"]["known"]

@@ -211,23 +211,27 @@ def test_the_nested_report_writes_the_band_and_what_to_measure(known, tmp_path):
 
 def test_what_to_measure_next_finds_the_parameter_that_sets_the_answer():
     # synthetic draws: p set by one parameter, the other irrelevant
+    K = 200
+
     class R:
-        n_epistemic = 60
+        n_epistemic = K
 
         def __init__(self):
             rng = np.random.default_rng(0)
-            self.theta = {CG: rng.uniform(0.43, 0.455, 60), ETA: 0.6714 + 0.035 * rng.standard_normal(60)}
+            self.theta = {CG: rng.uniform(0.43, 0.455, K), ETA: 0.6714 + 0.035 * rng.standard_normal(K)}
             self.theta[ETA] = np.clip(self.theta[ETA], 0.51, 0.84)
             p = np.clip((self.theta[CG] - 0.43) / 0.025, 0, 1)
             self.succ = np.round(p * 400).astype(int)
 
         def draw_counts(self):
-            return self.succ, np.full(60, 400)
+            return self.succ, np.full(K, 400)
 
         def draw_values(self):
             return self.theta
     e = Epistemic({CG: Uniform(0.43, 0.455), ETA: TruncatedNormal(0.6714, 0.035, 0.5, 0.85)})
     rows = value_of_knowing(R(), e, tolerances={CG: 0.001})
-    assert rows[0]["path"] == CG and rows[0]["narrower"] > 0.8 and rows[0]["variance_share"] > 0.9
-    assert rows[1]["path"] == ETA and abs(rows[1]["variance_share"]) < 0.1
+    # 7 bins of a linear ramp: a seventh of the width is left, and 1 - 1/49 of the variance explained
+    assert rows[0]["path"] == CG and rows[0]["narrower"] > 0.8 and rows[0]["variance_share"] > 0.95
+    assert rows[1]["path"] == ETA and abs(rows[1]["variance_share"]) < 2 / math.sqrt(K)
+    assert rows[1]["narrower"] < 0.1
     assert rows[0]["width_known"] <= rows[0]["width_tolerance"] <= rows[0]["width"]

@@ -17,17 +17,19 @@ numbers: sample i of every draw has the same aleatory draw and gusts), so the no
 draws' estimates together more than apart.
 
 What to measure next (`value_of_knowing`): for each epistemic parameter, the band if it were
-known. By conditioning the nested run: p_k is regressed on a quadratic in the parameter's
-standard coordinate (least squares over the K draws), and what the regression leaves, the
-spread of p given the parameter, is the band's width if it were known exactly; the share of
-var(p) the regression explains (adjusted for its three coefficients) is its first-order
+known. By conditioning the nested run: the K draws are binned by the parameter's value, and the
+band's width within a bin (5 % to 95 % point of the p_k in it), averaged over the bins, is its
+width once the parameter is known (scaled by the band's width over that average for random
+bins, since a bin's few draws read a narrower 5-95 % range than all K); the between-bins share of var(p) is its first-order
 variance share, the Sobol index (Saltelli et al., Global Sensitivity Analysis: The Primer,
-2008, ch. 4), whose estimate from K draws is noisy (about +-2/sqrt(K)). Known to a tolerance
-sigma_m (a measurement's standard error, in the field's units), the parameter's standard
-coordinate keeps the variance s^2 t^2 / (s^2 + t^2) (s^2 its current variance, t = sigma_m /
-(dx/du)), and the band adds the regression's slope squared times that. `fix_epistemic` sets up
-the check by running again: the scenario with the parameter at a value, the others drawn from
-their conditional distribution.
+2008, ch. 4), whose estimate from K draws is noisy (about +-2/sqrt(K)). Bins, not a fitted
+curve: p_k against one parameter is a plateau with a cliff on each side (the window's two
+edges), which a low polynomial does not follow. Known to a tolerance (a measurement's standard
+error), the same with the draws binned by a simulated measurement of the parameter. Success is
+a window on the pitch, failed on both sides: a parameter that sets much of the pitch's spread
+over the draws can still leave, with the others, enough of it to reach both edges, and then
+knowing it narrows the band little. `fix_epistemic` sets up the check by running again: the
+scenario with the parameter at a value, the others drawn from their conditional distribution.
 """
 import math
 from dataclasses import dataclass
@@ -113,50 +115,76 @@ def band_of_counts(successes, counts) -> Band:
                 pooled_interval=(float(pooled[0]), float(pooled[1])))
 
 
-def _quadratic_fit(u, p):
-    X = np.stack([np.ones_like(u), u, u * u], axis=1)
-    coef, *_ = np.linalg.lstsq(X, p, rcond=None)
-    return coef, p - X @ coef
+def _group_width(p_ordered, bins):
+    return float(np.mean([np.quantile(g, 0.95) - np.quantile(g, 0.05) for g in np.array_split(p_ordered, bins)]))
 
 
-def value_of_knowing(result, epistemic, tolerances=None):
+def _null_width(p, bins, rng, repeats=200):
+    """The mean within-bin 90 % width of draws binned at random: what binning alone does to the
+    estimate (a small group's 5-95 % range is narrower than the whole's), the reference that
+    an informative parameter's bins are compared with."""
+    return float(np.mean([_group_width(rng.permutation(p), bins) for _ in range(repeats)]))
+
+
+def _binned(x, p, bins):
+    """(mean 90 % width within bins of x, the between-bins share of var(p) adjusted for the
+    bins' number): the draws split into `bins` groups of equal count by x."""
+    order = np.argsort(x, kind="stable")
+    groups = np.array_split(p[order], bins)
+    widths = [np.quantile(g, 0.95) - np.quantile(g, 0.05) for g in groups]
+    K = p.size
+    sst = float(np.sum((p - p.mean()) ** 2))
+    ssw = float(sum(np.sum((g - g.mean()) ** 2) for g in groups))
+    share = 1.0 - (K - 1) / (K - bins) * ssw / sst if sst > 0 and K > bins else 0.0
+    return float(np.mean(widths)), float(share)
+
+
+def default_bins(K):
+    """Bins for conditioning K draws: about sqrt(K) / 2 (5 of 20 draws at K = 100, 15 of 66 at
+    K = 1,000), at least 2: enough draws in each to read its 5 % and 95 % points."""
+    return max(2, int(round(math.sqrt(K) / 2)))
+
+
+def value_of_knowing(result, epistemic, tolerances=None, bins=None, seed=0):
     """Rows, one per epistemic path, most valuable first: the band's 90 % width now, the width
-    if the path were known exactly (by conditioning, see the module docstring), the share of
-    var(p) it explains, and with `tolerances` ({path: a measurement's standard error}) the
-    width if it were measured to that. Each row: {"path", "width", "width_known", "narrower",
-    "variance_share", "width_tolerance" (or None), "tolerance"}."""
+    if the path were known exactly, the share of var(p) it explains, and with `tolerances`
+    ({path: a measurement's standard error, in the field's units}) the width if it were
+    measured to that. By conditioning the nested run (module docstring): the draws are binned
+    by the parameter's value (`bins` of equal count, default `default_bins`), and the band's
+    width within a bin, averaged over the bins and scaled by the band's width over the same
+    average for random bins (`_null_width`: a bin's few draws read a narrower 5-95 % range), is
+    its width once the parameter is known; the
+    between-bins share of the variance, adjusted for the number of bins, is the first-order
+    variance share (the correlation ratio; Saltelli et al. 2008, ch. 4). Measured to a
+    tolerance: the same, binned by a simulated measurement, the value plus a normal error of
+    that standard deviation (seeded by `seed`). Each row: {"path", "width", "width_known",
+    "narrower", "variance_share", "width_tolerance" (or None), "tolerance"}."""
     b = band(result)
     values = result.draw_values()
     p = b.p
     K = p.size
+    bins = default_bins(K) if bins is None else int(bins)
+    if not 2 <= bins <= K // 2:
+        raise ValueError(f"bins = {bins}: expected 2 to {K // 2} for {K} draws")
     width = b.q95 - b.q05
-    var = float(np.var(p))
-    mean_u, cov_u = epistemic.moments_u()
+    rng = np.random.default_rng(seed)
+    # a bin's 5-95 % range from K / bins draws reads narrower than the whole's from K: the
+    # widths are scaled by width / (the same estimate over random bins), so that a parameter
+    # with no effect reads the band as it is
+    null = _null_width(p, bins, rng)
+    scale = width / null if null > 0 else 1.0
     rows = []
-    for j, path in enumerate(epistemic.paths):
-        u = epistemic.to_standard(path, values[path])
-        coef, resid = _quadratic_fit(u, p)
-        r_lo, r_hi = np.quantile(resid, [0.05, 0.95])
-        width_known = float(r_hi - r_lo)
-        share = 1.0 - np.var(resid) / var if var > 0 else 0.0
-        share_adj = 1.0 - (1.0 - share) * (K - 1) / (K - 3) if K > 3 else share
+    for path in epistemic.paths:
+        x = np.asarray(values[path], float)
+        width_known, share = _binned(x, p, bins)
+        width_known *= scale
         row = {"path": path, "width": width, "width_known": width_known,
                "narrower": 1.0 - width_known / width if width > 0 else 0.0,
-               "variance_share": float(share_adj), "width_tolerance": None, "tolerance": None}
+               "variance_share": share, "width_tolerance": None, "tolerance": None}
         tol = (tolerances or {}).get(path)
-        if tol is not None and var > 0:
-            s2 = cov_u[j, j]
-            # dx/du at the draws' centre, by a central difference through the marginal
-            from ..model.standard import from_standard
-            m = mean_u[j]
-            d = epistemic.marginals[path]
-            dxdu = float((from_standard(d, m + 1e-3) - from_standard(d, m - 1e-3)) / 2e-3)
-            t2 = (tol / dxdu) ** 2
-            kept = s2 * t2 / (s2 + t2)
-            slope = coef[1] + 2 * coef[2] * m
-            var_tol = float(np.var(resid) + slope ** 2 * kept)
-            # the residual band's width scaled by the standard deviations
-            row["width_tolerance"] = width_known * math.sqrt(var_tol / max(float(np.var(resid)), 1e-300))
+        if tol is not None:
+            measured = x + float(tol) * rng.standard_normal(K)
+            row["width_tolerance"] = _binned(measured, p, bins)[0] * scale
             row["tolerance"] = float(tol)
         rows.append(row)
     rows.sort(key=lambda r: r["width_known"])

@@ -30,13 +30,14 @@ def report_markdown(result, dispersions, drivers=None, title="Monte Carlo", epis
                  "The pooled figures below mix both kinds (every flight of every draw counted alike); "
                  "the band above keeps them apart.", ""]
         if knowing:
-            from .nested import value_table
+            from .nested import default_bins as knowing_bins, value_table
             lines += ["## What to measure next", "",
                       "The band's 90 % width (5 % to 95 % point of the draws' success probability) if one "
-                      "parameter were known exactly, by conditioning the nested run on it (a quadratic "
-                      "regression of each draw's probability on the parameter's standard coordinate; "
-                      f"variance share: the regression's adjusted R^2, +-{2 / band.n_draws ** 0.5:.2f} "
-                      "from the draws' number alone); most valuable first.", "",
+                      "parameter were known exactly, by conditioning the nested run on it (the draws binned "
+                      f"by its value in {knowing_bins(band.n_draws)} bins of equal count, the width within a bin "
+                      "averaged; variance share: the between-bins share of the variance, the first-order "
+                      f"Sobol index, +-{2 / band.n_draws ** 0.5:.2f} from the draws' number alone); most "
+                      "valuable first.", "",
                       "![what to measure next](mc_value_of_knowing.png)", "", value_table(knowing), ""]
     else:
         lines = []
