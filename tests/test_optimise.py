@@ -202,3 +202,25 @@ def test_a_scenario_that_does_not_hash_is_keyed_by_value():
     hash(value_key(odd))
     assert value_key(odd) == value_key(same) and value_key(odd) != value_key(other)
     assert value_key(odd) != value_key(BASE)          # an array leaf is not the float it holds
+
+
+def test_robust_across_both_kinds_its_gradient_and_its_refusals():
+    """The robust-both loss: 2 epistemic draws x 2 flights, its forward-mode gradient against
+    central differences (float64), its samples the nested Monte Carlo's, and the refusals."""
+    d = aj.default_dispersions()
+    e = aj.Epistemic({"vehicle.cg_from_nozzle_fraction": aj.Uniform(0.435, 0.452)})
+    problem = _problem(dispersions=d, n_samples=2, epistemic=e, n_epistemic=2, tail=0.5)
+    vg = _value_and_grad(problem, "forward")
+    u = _u((5.0, 2.93))
+    (val, aux), g = vg(u)
+    fd, f = _central(problem, u, h=1e-4)
+    assert float(val) == pytest.approx(float(f(u)), rel=1e-12)
+    assert 0.0 <= float(aux["p_fail_tail"]) <= 1.0 and float(aux["p_fail_tail"]) >= float(aux["p_fail_smooth"]) - 1e-12
+    np.testing.assert_allclose(np.asarray(g), fd, rtol=2e-3, atol=1e-6)
+    with pytest.raises(OptimiseError, match="needs the aleatory dispersions"):
+        optimise(BASE, VARS, epistemic=e, steps=1)
+    with pytest.raises(OptimiseError, match="carrier.pitch_deg.*epistemic path"):
+        optimise(BASE, VARS, dispersions=d, epistemic=aj.Epistemic({"carrier.pitch_deg": aj.Uniform(4.0, 6.0)}),
+                 steps=1)
+    with pytest.raises(OptimiseError, match="tail = 0"):
+        optimise(BASE, VARS, dispersions=d, epistemic=e, tail=0, steps=1)
