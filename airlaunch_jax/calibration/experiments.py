@@ -31,7 +31,6 @@ a std that is not positive, a NaN, an override of a path that is not a float fie
 import csv
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -39,6 +38,7 @@ import numpy as np
 from ..model.dispersions import DispersionError, _field_meta, _unknown, set_path
 from ..model.validation import ScenarioError, validate
 from ..sim.metrics import NAMES as METRICS
+from ..io.toml_file import read_toml
 
 # the scalar channels of a Trajectory that a series may observe
 CHANNELS = ("pitch_deg", "pitch_rate_dps", "pallet_distance_m", "separation_m", "ceiling_clearance_m",
@@ -309,12 +309,7 @@ def load_experiments(path, scenario=None):
     """Read experiments from a TOML file (CSV series relative to it) and check them against
     `scenario` (default: the default scenario)."""
     from ..model.scenario import default_scenario
-    shown = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as e:
-        raise ExperimentError(f"{shown}: not valid TOML: {e}") from None
+    data, shown = read_toml(path, ExperimentError)
     try:
         exps = experiments_from_dict(data, os.path.dirname(os.path.abspath(shown)))
         check_experiments(exps, default_scenario() if scenario is None else scenario)

@@ -13,12 +13,12 @@ import dataclasses
 import difflib
 import enum
 import os
-import tomllib
 import types
 import typing
 
 from ..model.scenario import Scenario
 from ..model.validation import ScenarioError, validate
+from .toml_file import read_toml
 
 _HEADER = ("# airlaunch_jax scenario: one extraction of a launch vehicle from a cargo hold.\n"
            "# Keys carry their units; a missing key takes the default; comments give the allowed\n"
@@ -235,12 +235,7 @@ def load_scenario(path) -> Scenario:
     Unknown tables or keys, values of the wrong type and values outside a field's range
     raise `ScenarioError` naming the key (and, for ranges, the value and allowed range).
     """
-    shown = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{shown}: not valid TOML: {e}") from None
+    data, shown = read_toml(path, ScenarioError)
     try:
         scenario = scenario_from_dict(data, os.path.dirname(os.path.abspath(shown)))
         validate(scenario)

@@ -24,8 +24,6 @@ The file format (`load_dispersions`) is TOML, one table per field under its part
 import dataclasses
 import difflib
 import math
-import os
-import tomllib
 import zlib
 from dataclasses import dataclass
 from importlib import resources
@@ -35,6 +33,7 @@ import jax.numpy as jnp
 
 from .scenario import Scenario
 from .validation import ScenarioError, validate
+from ..io.toml_file import read_toml
 
 NORMAL_REACH_STD = 6.0   # a normal's support for the range check: mean +- 6 std
 
@@ -310,25 +309,11 @@ class Dispersions:
     def check(self, scenario):
         """Refuse fields the scenario lacks and spreads that leave a field's physical range."""
         for path, dist in self.fields.items():
-            f, _ = _field_meta(scenario, path)
-            lo, hi = f.metadata["range"]
-            lo_open = f.metadata.get("lo_open", False)
             s_lo, s_hi = dist.support()
-            below = s_lo <= lo if lo_open else s_lo < lo
-            if below or s_hi > hi:
-                opener = "(" if lo_open else "["
-                reach = (f" at {NORMAL_REACH_STD:g} std" if isinstance(dist, Normal) else "")
-                hint = ("; truncate it: TruncatedNormal(mean, std, lo, hi) with lo, hi inside the range"
-                        if isinstance(dist, Normal) else "; keep its bounds inside the range")
-                raise DispersionError(
-                    f"{path}: {describe(dist)} reaches [{s_lo:g}, {s_hi:g}]{reach}, outside the "
-                    f"allowed range {opener}{lo:g}, {hi:g}]{hint}")
-            for v in (s_lo, s_hi):
-                try:
-                    validate(set_path(scenario, path, float(v)))
-                except ScenarioError as e:
-                    raise DispersionError(f"{path}: at {v:g}, the edge of {describe(dist)}, the scenario "
-                                          f"is refused: {e}") from None
+            reach = (f" at {NORMAL_REACH_STD:g} std" if isinstance(dist, Normal) else "")
+            hint = ("; truncate it: TruncatedNormal(mean, std, lo, hi) with lo, hi inside the range"
+                    if isinstance(dist, Normal) else "; keep its bounds inside the range")
+            check_reach(scenario, path, s_lo, s_hi, describe(dist), reach, hint)
 
     def sample(self, key, dtype=jnp.float32):
         """{path: value} for one sample's key (works under jit and vmap over keys)."""
@@ -353,6 +338,25 @@ class Dispersions:
     def spreads(self):
         """{path: standard deviation} of each distribution (0 for Fixed)."""
         return {p: d.spread() for p, d in self.fields.items()}
+
+
+def check_reach(scenario, path, s_lo, s_hi, what, reach="", hint="", error=DispersionError):
+    """Refuse, naming the path, values [s_lo, s_hi] that `what` (a distribution's text) can
+    reach outside the field's physical range, or at whose ends the scenario is refused."""
+    f, _ = _field_meta(scenario, path)
+    lo, hi = f.metadata["range"]
+    lo_open = f.metadata.get("lo_open", False)
+    below = s_lo <= lo if lo_open else s_lo < lo
+    if below or s_hi > hi:
+        opener = "(" if lo_open else "["
+        raise error(f"{path}: {what} reaches [{s_lo:g}, {s_hi:g}]{reach}, outside the "
+                    f"allowed range {opener}{lo:g}, {hi:g}]{hint}")
+    for v in (s_lo, s_hi):
+        try:
+            validate(set_path(scenario, path, float(v)))
+        except ScenarioError as e:
+            raise error(f"{path}: at {v:g}, the edge of {what}, the scenario "
+                        f"is refused: {e}") from None
 
 
 def sample_numbers(structure, numbers, key, dtype=jnp.float32):
@@ -400,12 +404,7 @@ def load_dispersions(path, scenario=None) -> Dispersions:
     """Read dispersions from a TOML file and check them against `scenario` (default: the
     default scenario); every refusal names the key."""
     from .scenario import default_scenario
-    shown = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as e:
-        raise DispersionError(f"{shown}: not valid TOML: {e}") from None
+    data, shown = read_toml(path, DispersionError)
     try:
         disp = dispersions_from_dict(data)
         disp.check(default_scenario() if scenario is None else scenario)

@@ -44,8 +44,6 @@ number of `[[joint]]` tables, each with the `paths` it correlates, their `mean_u
     source = "posterior of airlaunch calibrate ..."
 """
 import math
-import os
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 
@@ -53,10 +51,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .dispersions import (DispersionError, Dispersions, Fixed, Normal, TruncatedNormal, Uniform, _field_meta,
+from .dispersions import (DispersionError, Dispersions, Fixed, Normal, TruncatedNormal, Uniform, check_reach,
                           describe, dispersions_from_dict, dispersions_to_toml, path_salt, set_path)
 from .standard import from_standard, to_standard
 from .validation import ScenarioError, validate
+from ..io.toml_file import read_toml
 
 # the stream of the epistemic draws: a value no sample index (int32, below 2**31) can take, so
 # that fold_in(key(seed), EPISTEMIC_STREAM) never meets a sample's key fold_in(key(seed), i)
@@ -204,14 +203,6 @@ class Epistemic:
         the scenario's validation, each by name."""
         validate(scenario)
         for path in self.paths:
-            try:
-                f, _ = _field_meta(scenario, path)
-            except EpistemicError:
-                raise
-            except DispersionError as e:
-                raise EpistemicError(str(e)) from None
-            lo, hi = f.metadata["range"]
-            lo_open = f.metadata.get("lo_open", False)
             s_lo, s_hi = self.support(path)
             what = f"{describe(self.marginals[path])} drawn"
             if dispersions is not None and path in dispersions.fields:
@@ -220,17 +211,13 @@ class Epistemic:
                 c = d.location()
                 s_lo, s_hi = s_lo + (a_lo - c), s_hi + (a_hi - c)
                 what += f", with the aleatory {describe(d)} about each draw,"
-            below = s_lo <= lo if lo_open else s_lo < lo
-            if below or s_hi > hi:
-                opener = "(" if lo_open else "["
-                raise EpistemicError(f"{path}: {what} reaches [{s_lo:g}, {s_hi:g}], outside the allowed range "
-                                     f"{opener}{lo:g}, {hi:g}]; narrow the marginal or bound it inside the range")
-            for v in (s_lo, s_hi):
-                try:
-                    validate(set_path(scenario, path, float(v)))
-                except ScenarioError as e:
-                    raise EpistemicError(f"{path}: at {v:g}, the edge of what {what} reaches, the scenario is "
-                                         f"refused: {e}") from None
+            try:
+                check_reach(scenario, path, s_lo, s_hi, what, "",
+                            "; narrow the marginal or bound it inside the range", EpistemicError)
+            except EpistemicError:
+                raise
+            except DispersionError as e:       # an unknown or static path, from _field_meta
+                raise EpistemicError(str(e)) from None
 
     def fixed(self, path, value):
         """(the epistemic distribution of the other paths given path = value, u of the value):
@@ -363,12 +350,7 @@ def load_epistemic(path, scenario=None, dispersions=None) -> Epistemic:
     """Read an epistemic distribution from TOML and check it against `scenario` (default: the
     default scenario) and the aleatory `dispersions` it nests with, if given."""
     from .scenario import default_scenario
-    shown = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as e:
-        raise EpistemicError(f"{shown}: not valid TOML: {e}") from None
+    data, shown = read_toml(path, EpistemicError)
     try:
         e = epistemic_from_dict(data)
         e.check(default_scenario() if scenario is None else scenario, dispersions)
