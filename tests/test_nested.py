@@ -235,3 +235,28 @@ def test_what_to_measure_next_finds_the_parameter_that_sets_the_answer():
     assert rows[1]["path"] == ETA and abs(rows[1]["variance_share"]) < 2 / math.sqrt(K)
     assert rows[1]["narrower"] < 0.1
     assert rows[0]["width_known"] <= rows[0]["width_tolerance"] <= rows[0]["width"]
+
+
+def test_the_command_line_runs_a_nested_run_and_refuses_bad_options(tmp_path, capsys):
+    from airlaunch_jax.cli import main
+    from airlaunch_jax.io.scenario_toml import save_scenario
+    from airlaunch_jax.model.epistemic import epistemic_to_toml
+    scen, epi = str(tmp_path / "short.toml"), str(tmp_path / "e.toml")
+    save_scenario(SHORT, scen)
+    open(epi, "w").write(epistemic_to_toml(EPI))
+    out = str(tmp_path / "run")
+    assert main(["montecarlo", "--scenario", scen, "--epistemic", epi, "--draws", "4", "-n", "40", "--seed", "3",
+                 "--chunk-size", "32", "--out", out, "--fix", "hold.friction_coefficient=0.02"]) == 0
+    text = open(os.path.join(out, "summary.md")).read()
+    assert "4 epistemic draws" in text and "at least" in text
+    r = load_result(out)
+    assert r.n == 160 and "hold.friction_coefficient" not in r.epistemic
+    assert np.all(np.asarray(r.inputs["hold.friction_coefficient"]) != 0.0)
+    assert os.path.exists(os.path.join(out, "mc_pbox.png"))
+    assert main(["montecarlo", "--scenario", scen, "-n", "8", "--out", str(tmp_path / "x"),
+                 "--fix", "vehicle.cg_from_nozzle_fraction=0.44"]) == 2
+    assert "need --epistemic" in capsys.readouterr().err
+    assert main(["montecarlo", "--scenario", scen, "--epistemic", epi, "-n", "8", "--out", str(tmp_path / "y"),
+                 "--tolerance", "vehicle.mass_kg=10"]) == 2
+    err = capsys.readouterr().err
+    assert "vehicle.mass_kg" in err and "not among the epistemic paths" in err
