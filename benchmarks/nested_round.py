@@ -52,7 +52,7 @@ def main(argv=None):
     import airlaunch_jax as aj
     from airlaunch_jax.montecarlo import monte_carlo
     from airlaunch_jax.montecarlo.nested import band, fix_epistemic, value_of_knowing, value_table
-    from airlaunch_jax.pictures.montecarlo import plot_pbox, plot_value_of_knowing
+    from airlaunch_jax.pictures.nested import plot_pbox, plot_value_of_knowing
     dev = jax.devices()[0]
     report = {"device": f"{dev.platform} {getattr(dev, 'device_kind', '')}", "jax": jax.__version__, "steps": {}}
     md = [f"# Nested Monte Carlo on {report['device']} (jax {jax.__version__})", ""]

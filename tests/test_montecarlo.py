@@ -79,7 +79,7 @@ def test_new_numbers_reuse_the_program_and_are_the_ones_drawn(reference):
     the reference, and its draws are those of the new numbers, not the old."""
     fields = dict(DISP.fields)
     fields["chute.drag_area_m2"] = Normal(4.7, 0.15)
-    fields["vehicle.cg_from_nozzle_fraction"] = TruncatedNormal(0.43, 0.005, 0.42, 0.44)
+    fields["chute.fill_constant"] = TruncatedNormal(12.0, 1.0, 11.0, 13.0)
     fields["hold.friction_coefficient"] = Uniform(0.015, 0.025)
     moved = Dispersions(fields, DISP.sources)
     assert moved.structure == DISP.structure and moved != DISP
@@ -91,10 +91,10 @@ def test_new_numbers_reuse_the_program_and_are_the_ones_drawn(reference):
     for i in (0, 63):
         new = sample_inputs(moved, 11, i, jax.numpy.float64)
         old = sample_inputs(DISP, 11, i, jax.numpy.float64)
-        for p in ("chute.drag_area_m2", "vehicle.cg_from_nozzle_fraction", "hold.friction_coefficient"):
+        for p in ("chute.drag_area_m2", "chute.fill_constant", "hold.friction_coefficient"):
             assert float(new[p]) == pytest.approx(float(r.inputs[p][i]), rel=1e-14), (p, i)
             assert float(new[p]) != float(old[p]), (p, i)
-        assert 0.42 <= float(r.inputs["vehicle.cg_from_nozzle_fraction"][i]) <= 0.44
+        assert 11.0 <= float(r.inputs["chute.fill_constant"][i]) <= 13.0
         assert 0.015 <= float(r.inputs["hold.friction_coefficient"][i]) <= 0.025
     # the fields whose numbers did not change draw what the reference drew
     same = [p for p in DISP.paths if fields[p] == DISP.fields[p]]

@@ -103,7 +103,7 @@ def write_report(result, scenario, dispersions, out_dir, drivers=None, title="Mo
     os.makedirs(out_dir, exist_ok=True)
     extra, b, knowing = [], None, None
     if result.nested:
-        from ..pictures.montecarlo import plot_pbox, plot_value_of_knowing
+        from ..pictures.nested import plot_pbox, plot_value_of_knowing
         from .nested import band, value_of_knowing
         b = band(result)
         rows = [("draws x flights", f"{b.n_draws} x {b.n_per_draw}"), ("median", f"{b.median:.3f}"),
