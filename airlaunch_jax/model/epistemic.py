@@ -53,7 +53,7 @@ import numpy as np
 
 from .dispersions import (DispersionError, Dispersions, Fixed, Normal, TruncatedNormal, Uniform, check_reach,
                           describe, dispersions_from_dict, dispersions_to_toml, path_salt, set_path)
-from .standard import from_standard, to_standard
+from .standard import from_standard
 from .validation import ScenarioError, validate
 from ..io.toml_file import read_toml
 
@@ -173,9 +173,25 @@ class Epistemic:
         return {p: np.asarray(v) for p, v in out.items()}
 
     def to_standard(self, path, values):
-        """Standard coordinates of values of one path (host floats)."""
+        """Standard coordinates of values of one path (host floats, vectorised; the inverse
+        of the draws' transform, `model.standard.to_standard` for many values at once)."""
+        from jax.scipy.special import ndtr, ndtri
+        from ..crosscheck.mjcf import jax_float64
         d = self.marginals[path]
-        return np.array([to_standard(d, float(v)) for v in np.ravel(values)])
+        x = np.asarray(values, float).ravel()
+        if isinstance(d, Normal):
+            return (x - d.mean) / d.std
+        lo, hi = d.support()
+        if np.any((x <= lo) | (x >= hi)):
+            bad = x[(x <= lo) | (x >= hi)][0]
+            raise EpistemicError(f"{path}: {bad!r} lies outside the marginal's support ({lo:g}, {hi:g})")
+        with jax_float64():
+            if isinstance(d, Uniform):
+                p = (x - d.lo) / (d.hi - d.lo)
+            else:
+                a, b = ndtr((d.lo - d.mean) / d.std), ndtr((d.hi - d.mean) / d.std)
+                p = (ndtr((x - d.mean) / d.std) - a) / (b - a)
+            return np.asarray(ndtri(jnp.asarray(p, jnp.float64)), float)
 
     def support(self, path):
         """(lo, hi) a draw of the path can reach: its marginal's support, or for a normal
