@@ -73,6 +73,9 @@ def test_file_is_toml_with_one_table_per_part(tmp_path):
     data = tomllib.loads(text)
     assert list(data) == [f.name for f in dataclasses.fields(A.Scenario)]
     for part in data:
+        if getattr(s, part) is None:               # an option off by default
+            assert data[part] == {"enabled": False}
+            continue
         names = [f.name for f in dataclasses.fields(getattr(s, part))]
         assert [k for k in data[part] if k != "enabled"] == names
     assert data["chute"]["model"] == s.chute.model.value

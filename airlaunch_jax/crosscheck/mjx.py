@@ -254,6 +254,9 @@ def mjx_simulate(scenario, key=None, *, timestep_s=MJX_TIMESTEP_S, model_hook=No
     the MJX step). timestep_s: MJX's step (s). Precision follows JAX's (float64 with x64).
     `model_hook`, if given, maps the `mjx.Model` to the one stepped (tests plant errors with it)."""
     validate(scenario)
+    if scenario.carrier_motion is not None:
+        raise ValueError("scenario.carrier_motion: mjx_simulate cannot take it (MJX steps the vehicle in a fixed "
+                         "world, and the hold would have to move under it); set it to None, or use simulate")
     _check_grid(scenario, timestep_s)
     mx, dx0, _ = scene(scenario, timestep_s)
     if model_hook is not None:
@@ -274,6 +277,9 @@ def mjx_metrics_fn(scenario, *, timestep_s=MJX_TIMESTEP_S):
         f = jax.jit(jax.vmap(mjx_metrics_fn(s)), in_axes=(0, None))
     """
     validate(scenario)
+    if scenario.carrier_motion is not None:
+        raise ValueError("scenario.carrier_motion: mjx_simulate cannot take it (MJX steps the vehicle in a fixed "
+                         "world, and the hold would have to move under it); set it to None, or use simulate")
     _check_grid(scenario, timestep_s)
     mx, dx0, _ = scene(scenario, timestep_s)
     n, k = _grid(scenario, timestep_s)

@@ -57,6 +57,38 @@ class Carrier:
 
 
 @_pytree
+class CarrierMotion:
+    """The carrier's longitudinal response to the load (`physics.carrier_motion`): a rigid
+    airframe with short-period and phugoid derivatives and a pitch-hold autopilot, coupled
+    both ways with the vehicle through the floor. `Scenario.carrier_motion = None` (the
+    default) keeps the paper's carrier at constant speed and pitch. `carrier.mass_kg` is the
+    gross mass, load included."""
+    pitch_gyration_m: float = _param(10.1, 1.0, 50.0,
+                                     "[est] Roskam (Airplane Design, part V) nondimensional radius of gyration "
+                                     "0.38 for jet transports, times half the C-17's 53.0 m length", lo_open=True)
+    wing_area_m2: float = _param(353.0, 10.0, 2000.0, "C-17 wing area 3,800 ft^2, manufacturer's data",
+                                 lo_open=True)
+    mean_chord_m: float = _param(6.82, 0.5, 30.0, "[est] wing area over span (353 / 51.75 m)", lo_open=True)
+    lift_curve_slope_per_rad: float = _param(5.6, 0.0, 10.0,
+                                             "[est] USAF DATCOM (Polhamus) for aspect ratio 7.6, M 0.70 and "
+                                             "~22 deg half-chord sweep: 5.6 /rad")
+    lift_to_drag: float = _param(17.0, 5.0, 40.0, "[est] jet transports in cruise, 15-20")
+    cm_alpha_per_rad: float = _param(-1.2, -5.0, 0.0,
+                                     "[est] static margin 0.21 of the mean chord times the lift slope "
+                                     "(transports 0.05-0.25)")
+    cm_q_per_rad: float = _param(-20.0, -60.0, 0.0, "[est] pitch damping of transports, -15 to -30")
+    cm_alpha_dot_per_rad: float = _param(-6.0, -30.0, 0.0, "[est] tail lag, about a third of C_mq")
+    cg_ahead_of_sill_m: float = _param(25.0, 0.0, 60.0,
+                                       "[est] near the wing's quarter chord (carrier.wing_ahead_of_sill_m)")
+    cg_above_floor_m: float = _param(1.5, -5.0, 10.0, "[est] about a third of the hold's height")
+    autopilot_pitch_gain_ps2: float = _param(1.0, 0.0, 20.0,
+                                             "[est] pitch hold, nose-down acceleration per radian of pitch error "
+                                             "(Stevens and Lewis, section 4.5: a pitch-attitude hold loop)")
+    autopilot_rate_gain_ps: float = _param(1.0, 0.0, 20.0, "[est] pitch-rate damper, per rad/s")
+    autopilot_integral_gain_ps3: float = _param(0.2, 0.0, 20.0, "[est] integral of the pitch error")
+
+
+@_pytree
 class Hold:
     """Cargo hold geometry and contact laws; carrier frame has its origin on the sill.
 
@@ -184,6 +216,10 @@ class Chute:
     rotational_damping: float = _param(0.5, 0.0, 10.0, "[est] canopy pitch/yaw damping coefficient")
     model: ChuteModel = _param(ChuteModel.KIRCHHOFF, None, None, "paper Eq. (2)-(3), or the tension model of its ref. [9]",
                                static=True)
+    in_wake: bool = _param(False, None, None,
+                           "the canopy's drag in the carrier's local wake flow (the scenario's wake, analytic or "
+                           "fitted) instead of the free stream; False = the paper's assumption (its section 2.2), "
+                           "which its conclusion lists as future work", static=True)
 
 
 @_pytree
@@ -222,6 +258,8 @@ class Scenario:
     chute: Chute | None = field(default_factory=Chute)
     turbulence: Turbulence = field(default_factory=Turbulence)
     sim: Sim = field(default_factory=Sim)
+    # the paper's future work (issue 29): off by default
+    carrier_motion: CarrierMotion | None = None
 
 
 def default_scenario() -> Scenario:

@@ -232,6 +232,8 @@ def validate(scenario):
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
             raise ScenarioError(f"{path} = {value!r}: expected a whole number (it fixes the program's loops)")
     _check_wake(scenario)
+    _check_options(scenario)
+    _check_carrier_mass(scenario)
     v = scenario.vehicle
     if _all_concrete(v.cradle_aft_m, v.cradle_fwd_m, v.length_m):
         if not float(v.cradle_aft_m) < float(v.cradle_fwd_m) <= float(v.length_m):
@@ -284,6 +286,29 @@ def validate(scenario):
         raise ScenarioError(f"scenario.sim.output_interval_s = {scenario.sim.output_interval_s!r} is "
                             f"outside the allowed range [dt_s = {scenario.sim.dt_s!r}, 10]")
     return concrete
+
+
+def _check_options(scenario):
+    """The switches of the paper's future work (issue 29): booleans, and what each needs."""
+    c = scenario.chute
+    if c is not None:
+        if not isinstance(c.in_wake, (bool, np.bool_)):
+            raise ScenarioError(f"scenario.chute.in_wake = {c.in_wake!r}: expected true or false")
+        if c.in_wake and c.model != ChuteModel.KIRCHHOFF:
+            raise ScenarioError(f"scenario.chute.in_wake = True needs scenario.chute.model = 'kirchhoff' (a canopy "
+                                f"with a position in the wake), got {c.model.value!r}")
+        if c.in_wake and scenario.aero is None:
+            raise ScenarioError("scenario.chute.in_wake = True needs scenario.aero (the wake it flies in); "
+                                "scenario.aero is None")
+
+
+def _check_carrier_mass(scenario):
+    ca, v = scenario.carrier, scenario.vehicle
+    if scenario.carrier_motion is None or not _all_concrete(ca.mass_kg, v.mass_kg):
+        return
+    if not float(ca.mass_kg) > float(v.mass_kg):
+        raise ScenarioError(f"scenario.carrier.mass_kg = {float(ca.mass_kg)!r} must exceed scenario.vehicle.mass_kg "
+                            f"= {float(v.mass_kg)!r} with scenario.carrier_motion: it is the gross mass, load included")
 
 
 def _check_wake(scenario):

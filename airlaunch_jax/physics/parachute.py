@@ -11,7 +11,8 @@ the term V x dT/dV (the Munk moment, (a33 - a11) V_x V_z and its twin) is kept h
 as printed has (Iz - Ix - a66) in its M_y row where Euler's equations give
 -(Iz + a66 - Ix); we follow Eq. (2).
 The air is uniform (the paper neglects the carrier wake at the parachute), so a frame
-moving with it is inertial and V is the canopy's velocity relative to the air.
+moving with it is inertial and V is the canopy's velocity relative to the air. With
+`chute.in_wake` the wake enters the air loads only, as a gust does (`sim.dynamics.canopy_air`).
 """
 import jax.numpy as jnp
 

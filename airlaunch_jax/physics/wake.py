@@ -11,7 +11,8 @@ Two effects, both analytic and differentiable in position and parameters:
    v = G r / (2 pi (r^2 + rc^2)) about each vortex; each vortex is semi-infinite, starting
    at the wing, so its induced velocity grows from half to the full 2-D value aft of it
    (Biot-Savart, factor (1 + cos b) / 2). The vortices lie along the carrier's x axis.
-The wake acts on the vehicle only: the paper (and this model) neglects it on the parachute.
+The wake acts on the vehicle, and on the canopy's drag where `chute.in_wake` is set; the paper
+neglects it on the parachute.
 
 Interface: carrier-frame points in, carrier-frame air velocities out; `aero.wake` chooses
 the model (None: this analytic one; a FittedWake: `physics.wake_field`).

@@ -1,12 +1,16 @@
 """Equations of motion: one straight line from state to state derivative.
 
 vehicle kinematics -> hold contact -> air loads -> parachute and riser -> Newton-Euler and
-Kirchhoff. Options (no air loads, no parachute, parachute model) are static choices.
+Kirchhoff -> the carrier's response. Options (no air loads, no parachute, parachute model,
+the carrier's motion, the canopy in the wake) are static choices; with the carrier's motion
+off (`scenario.carrier_motion = None`) the frame is the paper's inertial one and none of
+its terms is traced.
 """
 import jax.numpy as jnp
 
 from ..physics.atmosphere import air_data
-from ..physics import contact, frames, parachute, riser, rigid_body, vehicle_aero, vehicle_body
+from ..physics import (carrier_motion, contact, frames, parachute, riser, rigid_body, vehicle_aero,
+                       vehicle_body, wake)
 from ..physics.rotation import cross, quat_derivative, quat_to_matrix, rotate, unrotate
 from ..model.scenario import ChuteModel
 from ..physics.smooth import safe_norm
@@ -14,8 +18,45 @@ from .state import BodyState, State
 
 
 def vehicle_frame(vs):
+    """The vehicle's rotation and its angular velocity in carrier axes (inertial: relative to the
+    hold where the carrier flies uniformly, `relative_frame` otherwise)."""
     rot = quat_to_matrix(vs.quaternion)
     return rot, rotate(rot, vs.angular_velocity_radps)
+
+
+def frame_rate(state, scenario):
+    """The hold's angular velocity in carrier axes (rad/s), or None where it is inertial."""
+    if scenario.carrier_motion is None:
+        return None
+    return carrier_motion.angular_velocity(state.carrier)
+
+
+def relative_frame(state, scenario):
+    """The vehicle's rotation and its angular velocity relative to the hold (carrier axes): what
+    the contact, the nozzle's velocity and the air loads' strips see."""
+    rot, omega_c = vehicle_frame(state.vehicle)
+    w_f = frame_rate(state, scenario)
+    return rot, (omega_c if w_f is None else omega_c - w_f)
+
+
+def air_at(points, state, scenario):
+    """The undisturbed air's velocity relative to the hold at carrier-frame points (n, 3)."""
+    if scenario.carrier_motion is None:
+        return jnp.broadcast_to(frames.free_stream(scenario.carrier), points.shape)
+    return carrier_motion.air_velocity(state.carrier, points, scenario.carrier_motion, scenario.carrier)
+
+
+def gravity_at(state, scenario):
+    if scenario.carrier_motion is None:
+        return frames.gravity(scenario.carrier)
+    return carrier_motion.gravity(state.carrier, scenario.carrier)
+
+
+def _body_quat_rate(q, omega_b, rot, w_f):
+    """The quaternion's rate (body to carrier) for the body's inertial rate omega_b."""
+    if w_f is None:
+        return quat_derivative(q, omega_b)
+    return quat_derivative(q, omega_b - unrotate(rot, w_f))
 
 
 def nozzle_point(vs, rot, omega_c, vehicle):
@@ -40,36 +81,53 @@ def hold_loads(vs, rot, omega_c, t, initial_pos, scenario, gate=None):
 
 def chute_loads(state, rot, omega_c, t, scenario, gust_c):
     """Riser/parachute force on the nozzle, its moment about the CG, canopy rates, tension.
+    `omega_c`: the vehicle's angular velocity relative to the hold (`relative_frame`).
 
     The gust changes the air the canopy's drag sees; its unsteady added-mass forcing is
     neglected (docs/physics.md, turbulence)."""
     vs, cs, c, carrier = state.vehicle, state.chute, scenario.chute, scenario.carrier
     p_n, v_n = nozzle_point(vs, rot, omega_c, scenario.vehicle)
     arm_n = p_n - vs.position_m
-    u_inf = frames.free_stream(carrier)
     speed = carrier.speed_mps
     if c.model == ChuteModel.SIMPLE:
-        f_n = _simple_pull(c, p_n, v_n, u_inf, gust_c, t, carrier)
+        f_n = _simple_pull(c, p_n, v_n, air_at(p_n[None, :], state, scenario)[0], gust_c, t, carrier)
         rates = BodyState(jnp.zeros(3), jnp.zeros(4), jnp.zeros(3), jnp.zeros(3))
         return f_n, cross(arm_n, f_n), rates, safe_norm(f_n, eps=0.0)
-    rot_c, arm_c, p_conf, v_chute, v_conf = _canopy_kinematics(cs, c, u_inf)
+    w_f = frame_rate(state, scenario)
+    rot_c, arm_c, p_conf, v_chute, v_conf = _canopy_kinematics(cs, c, air_at(cs.position_m[None, :], state,
+                                                                              scenario)[0], w_f)
     f_n, tension = riser.riser_force(p_n, v_n, p_conf, v_conf, c)
     rho = air_data(frames.altitude(cs.position_m, carrier)).density_kgpm3
-    v_gust_air = cs.velocity_mps - unrotate(rot_c, gust_c)   # canopy relative to the gusting air
+    v_gust_air = cs.velocity_mps - unrotate(rot_c, canopy_air(cs.position_m, scenario, gust_c))
     f_aero, m_aero = parachute.aero_loads(c, v_gust_air, cs.angular_velocity_radps, rho, t, speed)
     f_riser_b = unrotate(rot_c, -f_n)
-    f_b = f_aero + f_riser_b + unrotate(rot_c, c.mass_kg * frames.gravity(carrier))
+    f_b = f_aero + f_riser_b + unrotate(rot_c, c.mass_kg * gravity_at(state, scenario))
     m_b = m_aero + cross(jnp.array([1.0, 0.0, 0.0]) * parachute.line_length(c), f_riser_b)
     v_dot, w_dot = parachute.kirchhoff_rates(c, cs.velocity_mps, cs.angular_velocity_radps, f_b, m_b, rho)
-    rates = BodyState(v_chute, quat_derivative(cs.quaternion, cs.angular_velocity_radps), v_dot, w_dot)
+    rates = BodyState(v_chute, _body_quat_rate(cs.quaternion, cs.angular_velocity_radps, rot_c, w_f), v_dot, w_dot)
     return f_n, cross(arm_n, f_n), rates, tension
 
 
-def _canopy_kinematics(cs, chute, u_inf):
+def canopy_air(p_canopy, scenario, gust_c):
+    """The air's velocity at the canopy relative to the undisturbed stream (carrier axes): the
+    gust alone, or, with `chute.in_wake`, the scenario's wake there (`physics.wake`) minus the
+    free stream, gust included. The canopy's state stays its velocity relative to the
+    undisturbed air; only its air loads see the local flow (docs/physics.md, section 8, the
+    canopy in the carrier's wake)."""
+    if not scenario.chute.in_wake:
+        return gust_c
+    local = wake.air_velocity(p_canopy[None, :], scenario.carrier, scenario.hold, scenario.aero, gust_c)[0]
+    return local - frames.free_stream(scenario.carrier)
+
+
+def _canopy_kinematics(cs, chute, u_inf, w_f=None):
     """Canopy rotation, its confluence-point arm and position, its velocity and the
-    confluence point's velocity, both relative to the carrier."""
+    confluence point's velocity, both relative to the carrier; `u_inf` is the undisturbed
+    air's velocity relative to the hold at the canopy, `w_f` the hold's rate (None: none)."""
     rot_c, arm_c, p_conf = confluence_point(cs, chute)
     omega_cc = rotate(rot_c, cs.angular_velocity_radps)
+    if w_f is not None:
+        omega_cc = omega_cc - w_f
     v_chute = rotate(rot_c, cs.velocity_mps) + u_inf
     return rot_c, arm_c, p_conf, v_chute, v_chute + cross(omega_cc, arm_c)
 
@@ -87,29 +145,39 @@ def riser_tension(state: State, t, scenario, gust_c=None):
         return jnp.zeros((), dtype)
     gust_c = jnp.zeros(3, dtype=dtype) if gust_c is None else gust_c
     vs, cs, c, carrier = state.vehicle, state.chute, scenario.chute, scenario.carrier
-    rot, omega_c = vehicle_frame(vs)
+    rot, omega_c = relative_frame(state, scenario)
     p_n, v_n = nozzle_point(vs, rot, omega_c, scenario.vehicle)
-    u_inf = frames.free_stream(carrier)
     if c.model == ChuteModel.SIMPLE:
-        return safe_norm(_simple_pull(c, p_n, v_n, u_inf, gust_c, t, carrier), eps=0.0)
-    _, _, p_conf, _, v_conf = _canopy_kinematics(cs, c, u_inf)
+        return safe_norm(_simple_pull(c, p_n, v_n, air_at(p_n[None, :], state, scenario)[0], gust_c, t,
+                                      carrier), eps=0.0)
+    _, _, p_conf, _, v_conf = _canopy_kinematics(cs, c, air_at(cs.position_m[None, :], state, scenario)[0],
+                                                 frame_rate(state, scenario))
     return riser.riser_force(p_n, v_n, p_conf, v_conf, c)[1]
 
 
 def derivatives(state: State, t, initial_pos, scenario, gust_c=None, gate=None):
     """State derivative and the riser tension (N) at time t; `gust_c` is the atmospheric gust
     (carrier axes, m/s) at t, or None for calm air; `gate` a `contact.Gate` saying which
-    contact groups can act (None: all are evaluated)."""
+    contact groups can act (None: all are evaluated).
+
+    With `scenario.carrier_motion`, the hold is a moving frame (`physics.carrier_motion`):
+    gravity turns with the carrier's pitch, the air loads see the carrier's velocity at the
+    vehicle's CG as a change of the free stream (its gradient over the body, the pitch rate
+    times the body's length, is left out), the vehicle's acceleration relative to the hold
+    loses the frame's, and the carrier takes the floor's reaction."""
     if gust_c is None:
         gust_c = jnp.zeros(3, dtype=state.vehicle.position_m.dtype)
-    vs, v = state.vehicle, scenario.vehicle
-    rot, omega_c = vehicle_frame(vs)
-    force = v.mass_kg * frames.gravity(scenario.carrier)
-    f, m = hold_loads(vs, rot, omega_c, t, initial_pos, scenario, gate)
-    force, moment = force + f, m
+    vs, v, motion = state.vehicle, scenario.vehicle, scenario.carrier_motion
+    rot, omega_c = relative_frame(state, scenario)
+    force = v.mass_kg * gravity_at(state, scenario)
+    f_hold, m_hold = hold_loads(vs, rot, omega_c, t, initial_pos, scenario, gate)
+    force, moment = force + f_hold, m_hold
     if scenario.aero is not None:
         air = air_data(frames.altitude(vs.position_m, scenario.carrier))
-        f, m = vehicle_aero.air_loads(vs.position_m, rot, vs.velocity_mps, omega_c, air, scenario, gust_c)
+        gust_v = gust_c
+        if motion is not None:
+            gust_v = gust_c + air_at(vs.position_m[None, :], state, scenario)[0] - frames.free_stream(scenario.carrier)
+        f, m = vehicle_aero.air_loads(vs.position_m, rot, vs.velocity_mps, omega_c, air, scenario, gust_v)
         force, moment = force + f, moment + m
     chute_rates, tension = None, jnp.zeros(())
     if scenario.chute is not None:
@@ -117,6 +185,16 @@ def derivatives(state: State, t, initial_pos, scenario, gust_c=None, gate=None):
         force, moment = force + f, moment + m
     accel, omega_dot = rigid_body.newton_euler(v.mass_kg, vehicle_body.inertia_diag(v), force, moment,
                                                rot, vs.angular_velocity_radps)
-    vehicle_rates = BodyState(vs.velocity_mps, quat_derivative(vs.quaternion, vs.angular_velocity_radps),
-                              accel, omega_dot)
-    return State(vehicle_rates, chute_rates), tension
+    if motion is None:
+        vehicle_rates = BodyState(vs.velocity_mps, quat_derivative(vs.quaternion, vs.angular_velocity_radps),
+                                  accel, omega_dot)
+        return State(vehicle_rates, chute_rates), tension
+    x, carrier = state.carrier, scenario.carrier
+    r_cg = vs.position_m - carrier_motion.cg_position(motion)
+    on_carrier = -(cross(r_cg, f_hold) + m_hold)           # the floor's reaction, about the carrier's CG
+    m_trim = carrier_motion.trim_moment(motion, carrier, v, initial_pos)
+    dx, a_cg, q_dot = carrier_motion.rates(x, -f_hold, on_carrier, motion, carrier, v, m_trim)
+    accel = accel - carrier_motion.frame_acceleration(x, q_dot, a_cg, vs.position_m, vs.velocity_mps, motion)
+    vehicle_rates = BodyState(vs.velocity_mps, _body_quat_rate(vs.quaternion, vs.angular_velocity_radps, rot,
+                                                               frame_rate(state, scenario)), accel, omega_dot)
+    return State(vehicle_rates, chute_rates, dx), tension

@@ -21,7 +21,7 @@ from ..physics import contact
 from ..physics.contact import Gate
 from ..physics import rotation
 from ..physics.rotation import quat_normalize
-from .dynamics import derivatives, riser_tension, vehicle_frame
+from .dynamics import derivatives, relative_frame, riser_tension
 from .observe import Observables, observe
 from .options import options_or_default
 from .state import BodyState, State
@@ -108,7 +108,7 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contac
     b = jnp.asarray(_RK4_B, dtype=g0.dtype)
     c = jnp.asarray(_RK4_C, dtype=g0.dtype)
     vs = state.vehicle
-    rot, omega_c = vehicle_frame(vs)
+    rot, omega_c = relative_frame(state, scenario)
     if contact_gate is not None:
         gate = contact_gate
     else:
@@ -175,7 +175,7 @@ def advance(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, opt
         gusts = (z, z)
     g0, g1 = gusts
     vs = state.vehicle
-    rot, omega_c = vehicle_frame(vs)
+    rot, omega_c = relative_frame(state, scenario)
     fine = contact.rail_end_on_sill(vs.position_m, rot, vs.velocity_mps, omega_c, scenario.vehicle,
                                     scenario.hold, dt)
     runs = jnp.where(fine, substeps, 1)                   # iterations that step
@@ -200,7 +200,7 @@ def _renormalise(state):
         if b is None:
             return None
         return BodyState(b.position_m, quat_normalize(b.quaternion), b.velocity_mps, b.angular_velocity_radps)
-    return State(fix(state.vehicle), fix(state.chute))
+    return State(fix(state.vehicle), fix(state.chute), state.carrier)
 
 
 def _wrap(a):

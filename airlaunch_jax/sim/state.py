@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
-from ..physics import frames, parachute, vehicle_body
+from ..physics import carrier_motion, frames, parachute, vehicle_body
 from ..physics.rotation import quat_from_axis_angle, quat_from_yaw_pitch, quat_to_matrix
 
 
@@ -27,6 +27,7 @@ class BodyState:
 class State:
     vehicle: BodyState
     chute: BodyState | None
+    carrier: jax.Array | None = None   # (6,) `physics.carrier_motion`, or None: the paper's carrier
 
 
 def initial_state(scenario) -> State:
@@ -53,4 +54,6 @@ def initial_state(scenario) -> State:
         q_c = quat_from_axis_angle(jnp.array([0.0, 1.0, 0.0]), th)
         v_air = quat_to_matrix(q_c).T @ (-u_inf)
         chute = BodyState(p_chute, q_c, v_air, zero3)
-    return State(vehicle, chute)
+    if scenario.carrier_motion is None:
+        return State(vehicle, chute)
+    return State(vehicle, chute, jnp.zeros(carrier_motion.N_STATE, dtype=pos.dtype))

@@ -37,6 +37,8 @@ class Trajectory:
     chute_position_m: jax.Array       # (n, 3) canopy, carrier axes (NaN without a 6-DOF canopy)
     running: Running                  # reductions that saw every step (SI, radians)
     finite: jax.Array                 # () bool
+    carrier_state: jax.Array | None = None   # (n, 6) `physics.carrier_motion`'s state, or None: the
+                                             # paper's carrier (speed, flight path, pitch, rate, integral, climb)
 
 
 def _grid(sim):
@@ -129,7 +131,8 @@ def trajectory_of(run, samples, first, scenario, interval_s):
         ceiling_clearance_m=mask(obs.ceiling_clearance_m), altitude_m=mask(obs.altitude_m),
         riser_tension_n=mask(tension), vehicle_position_m=mask(states.vehicle.position_m),
         vehicle_quaternion=mask(states.vehicle.quaternion), chute_position_m=mask(chute_pos),
-        running=run, finite=run.finite)
+        running=run, finite=run.finite,
+        carrier_state=None if states.carrier is None else mask(states.carrier))
 
 
 # jax's own cache, keyed on (axis_name, calm, options) and the scenario's structure
