@@ -8,7 +8,9 @@ import enum
 import os
 import sys
 
-from airlaunch_jax.model.scenario import Scenario
+from airlaunch_jax.model.scenario import CarrierMotion, Scenario
+
+OPTIONAL_PARTS = {"carrier_motion": CarrierMotion}
 
 UNITS = (("_npm2", "N/m per m"), ("_nspm2", "N s/m per m"), ("_npm", "N/m"), ("_nspm", "N s/m"), ("_mps", "m/s"), ("_kg", "kg"), ("_m2", "m^2"),
          ("_deg", "deg"), ("_s", "s"), ("_n", "N"), ("_m", "m"))
@@ -28,6 +30,8 @@ def rows():
     s = Scenario()
     for part in dataclasses.fields(s):
         obj = getattr(s, part.name)
+        if obj is None:            # an option off by default: its fields as they are when switched on
+            obj = OPTIONAL_PARTS[part.name]()
         for f in dataclasses.fields(obj):
             v, meta = getattr(obj, f.name), f.metadata
             lo, hi = meta.get("range", (None, None))
