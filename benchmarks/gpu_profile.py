@@ -10,7 +10,9 @@ the time per step grows with B the program is bound by the kernels' work (memory
 arithmetic); if it does not, by their number (launch and synchronisation). `--hlo B` writes
 the optimised HLO of that program and its kernel table (`benchmarks.hlo_stats`); `--trace B`
 runs one block under `jax.profiler` and writes the kernels that took the device's time, from
-the trace (the device's own timings). Each row goes to DIR/rows.jsonl as it is measured.
+the trace (the device's own timings). `--robust N` does the same for the N-sample robust
+gradient of `benchmarks.suite` (its time, its HLO kernel table and its trace): what bounds
+that program. Each row goes to DIR/rows.jsonl as it is measured.
 XLA_FLAGS in the environment apply, so variants of XLA's options run as separate processes.
 """
 import argparse
@@ -78,6 +80,35 @@ def kernel_table(trace_dir, steps, top=25):
                           mean_us=round(v[1] / v[0], 2), share=round(v[1] / busy, 3)) for k, v in rows]
 
 
+def _trace_table(c, args, tdir, steps):
+    try:
+        with jax.profiler.trace(tdir, create_perfetto_trace=True):
+            jax.block_until_ready(c(*args))
+        return kernel_table(tdir, steps)
+    except Exception as e:           # no profiler on this machine, or a trace this parser does not know
+        return dict(error=repr(e)[:300]), []
+    finally:
+        shutil.rmtree(tdir, ignore_errors=True)     # the table is what is kept
+
+
+def profile_robust(n, out, tag, steps):
+    """The robust gradient's program: its time, HLO kernel table and device trace."""
+    jac, x = suite.robust_program(n, "float32")
+    t0 = time.perf_counter()
+    c = jax.jit(jac).lower(x).compile()
+    comp = time.perf_counter() - t0
+    run = time_block(c, (x,))
+    suite._log(dict(what="robust", samples=n, compile_s=round(comp, 2), run_s=round(run, 4),
+                    us_per_step=round(1e6 * run / steps, 1)))
+    text = c.as_text()
+    with open(os.path.join(out, f"hlo{tag}_robust{n}.md"), "w") as f:
+        f.write(hlo_stats.report(text) + "\n")
+    summary, rows = _trace_table(c, (x,), os.path.join(out, f"trace{tag}_robust{n}"), steps)
+    suite._log(dict(what="trace", program=f"robust {n}", **summary))
+    with open(os.path.join(out, f"kernels{tag}_robust{n}.json"), "w") as f:
+        json.dump(dict(summary=summary, kernels=rows), f, indent=1)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
@@ -85,6 +116,8 @@ def main(argv=None):
     ap.add_argument("--hlo", type=int, default=None, help="block whose HLO and kernel table to write")
     ap.add_argument("--trace", type=int, default=None, help="block to run under the profiler")
     ap.add_argument("--label", default="", help="name of this variant (e.g. its XLA_FLAGS)")
+    ap.add_argument("--robust", type=int, default=0,
+                    help="samples of the robust gradient to time, tabulate and trace first (0: skip)")
     suite.add_options_args(ap)
     a = ap.parse_args(argv)
     suite.OPTIONS[0] = suite.options_from_args(a)
@@ -97,6 +130,8 @@ def main(argv=None):
     dev = jax.devices()[0]
     suite._log(dict(machine=dict(machine(), device=str(getattr(dev, "device_kind", dev.platform))),
                      label=a.label, forms=suite.program_forms()))
+    if a.robust:
+        profile_robust(a.robust, a.out, tag, steps)
     for block in sorted(set(a.blocks + [b for b in (a.hlo, a.trace) if b])):
         try:
             c, args, comp = compiled_block(block)
@@ -117,17 +152,10 @@ def main(argv=None):
             with open(os.path.join(a.out, f"hlo{tag}_{block}.md"), "w") as f:
                 f.write(hlo_stats.report(text) + "\n")
         if block == a.trace:
-            tdir = os.path.join(a.out, f"trace{tag}_{block}")
-            try:
-                with jax.profiler.trace(tdir, create_perfetto_trace=True):
-                    jax.block_until_ready(c(*args))
-                summary, rows = kernel_table(tdir, steps)
-            except Exception as e:           # no profiler on this machine, or a trace this parser does not know
-                summary, rows = dict(error=repr(e)[:300]), []
+            summary, rows = _trace_table(c, args, os.path.join(a.out, f"trace{tag}_{block}"), steps)
             suite._log(dict(what="trace", label=a.label, block=block, **summary))
             with open(os.path.join(a.out, f"kernels{tag}_{block}.json"), "w") as f:
                 json.dump(dict(summary=summary, kernels=rows), f, indent=1)
-            shutil.rmtree(tdir, ignore_errors=True)     # the table above is what is kept
 
 
 if __name__ == "__main__":

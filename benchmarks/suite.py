@@ -281,8 +281,9 @@ def bench_gradients(dtype, reps):
     return rows
 
 
-def bench_robust(n, dtype, reps):
-    """jacfwd of the mean squared distance of the ignition pitch from 82.5 deg over n samples."""
+def robust_program(n, dtype):
+    """(jacfwd of the mean squared distance of the ignition pitch from 82.5 deg over n samples,
+    its argument): the robust gradient's program, uncompiled."""
     base, disp = aj.default_scenario(), aj.default_dispersions()
     fields = (("carrier", "pitch_deg"), ("chute", "drag_area_m2"))
     dt = jnp.dtype(dtype)
@@ -297,8 +298,13 @@ def bench_robust(n, dtype, reps):
                                                   options=options()))
             return (m.ignition_pitch_deg - 82.5) ** 2
         return jnp.mean(jax.vmap(one, axis_name="s")(values, keys))
-    x = _x0(base, fields, dt)
-    c, comp = _compiled(jax.jacfwd(objective), x)
+    return jax.jacfwd(objective), _x0(base, fields, dt)
+
+
+def bench_robust(n, dtype, reps):
+    """jacfwd of the mean squared distance of the ignition pitch from 82.5 deg over n samples."""
+    jac, x = robust_program(n, dtype)
+    c, comp = _compiled(jac, x)
     return _log(dict(what=f"robust {n}", dtype=dtype, compile_s=round(comp, 2),
                      run_s=round(_time(lambda: c(x), reps), 4), memory_mb=_memory_mb(c)))
 
