@@ -66,14 +66,16 @@ def test_a_wake_without_deficit_gives_the_free_stream_flight():
 
 
 def test_with_both_options_off_the_flight_is_the_default_bit_for_bit(tmp_path):
-    """Switched off in a scenario file, the two options of the paper's future work leave the
-    default flight's every sample as it was."""
+    """Switched off in a scenario file, the options of the paper's future work (the carrier's
+    motion, the canopy in the wake, the riser with mass) leave the default flight's every
+    sample as it was."""
     path = tmp_path / "off.toml"
     aj.save_scenario(BASE, path)
     text = path.read_text()
     assert "[carrier_motion]\nenabled = false" in text and "in_wake = false" in text
+    assert "riser_segments = 1" in text
     loaded = aj.load_scenario(path)
-    assert loaded.carrier_motion is None and loaded.chute.in_wake is False
+    assert loaded.carrier_motion is None and loaded.chute.in_wake is False and loaded.chute.riser_segments == 1
     a, b = aj.simulate(BASE), aj.simulate(loaded)
     for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))

@@ -257,6 +257,9 @@ def mjx_simulate(scenario, key=None, *, timestep_s=MJX_TIMESTEP_S, model_hook=No
     if scenario.carrier_motion is not None:
         raise ValueError("scenario.carrier_motion: mjx_simulate cannot take it (MJX steps the vehicle in a fixed "
                          "world, and the hold would have to move under it); set it to None, or use simulate")
+    if scenario.chute is not None and scenario.chute.riser_segments != 1:
+        raise ValueError(f"scenario.chute.riser_segments = {scenario.chute.riser_segments!r}: mjx_simulate takes the "
+                         "massless riser only (1); use simulate for the riser with mass")
     _check_grid(scenario, timestep_s)
     mx, dx0, _ = scene(scenario, timestep_s)
     if model_hook is not None:
@@ -280,6 +283,9 @@ def mjx_metrics_fn(scenario, *, timestep_s=MJX_TIMESTEP_S):
     if scenario.carrier_motion is not None:
         raise ValueError("scenario.carrier_motion: mjx_simulate cannot take it (MJX steps the vehicle in a fixed "
                          "world, and the hold would have to move under it); set it to None, or use simulate")
+    if scenario.chute is not None and scenario.chute.riser_segments != 1:
+        raise ValueError(f"scenario.chute.riser_segments = {scenario.chute.riser_segments!r}: mjx_simulate takes the "
+                         "massless riser only (1); use simulate for the riser with mass")
     _check_grid(scenario, timestep_s)
     mx, dx0, _ = scene(scenario, timestep_s)
     n, k = _grid(scenario, timestep_s)

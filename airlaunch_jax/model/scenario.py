@@ -216,6 +216,16 @@ class Chute:
     rotational_damping: float = _param(0.5, 0.0, 10.0, "[est] canopy pitch/yaw damping coefficient")
     model: ChuteModel = _param(ChuteModel.KIRCHHOFF, None, None, "paper Eq. (2)-(3), or the tension model of its ref. [9]",
                                static=True)
+    # the riser with mass (`physics.riser_line`): 1 segment = the massless riser above
+    riser_segments: int = _param(1, 1, 64, "lumped-mass line of N elastic segments; 1 = the massless riser "
+                                 "(the paper's, its conclusion lists line dynamics as future work)", static=True)
+    riser_line_density_kgpm: float = _param(0.1, 1.0e-4, 5.0,
+                                            "[est] webbing rated ~100 kN: 0.06-0.15 kg/m (Knacke, table of "
+                                            "riser materials: nylon and Kevlar tapes)", lo_open=True)
+    riser_width_m: float = _param(0.05, 0.001, 0.5, "[est] 2-inch webbing", lo_open=True)
+    riser_drag_coefficient: float = _param(1.2, 0.0, 2.5,
+                                           "crossflow drag of a line normal to the flow: 1.2, a circular "
+                                           "cylinder's subcritical value (Hoerner, Fluid-Dynamic Drag, ch. 3) [est]")
     in_wake: bool = _param(False, None, None,
                            "the canopy's drag in the carrier's local wake flow (the scenario's wake, analytic or "
                            "fitted) instead of the free stream; False = the paper's assumption (its section 2.2), "

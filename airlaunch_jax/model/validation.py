@@ -11,7 +11,7 @@ import jax
 import numpy as np
 
 from ..physics.atmosphere import G0_MPS2, density
-from ..physics import parachute, penetration, vehicle_body
+from ..physics import parachute, penetration, riser_line, vehicle_body
 from ..physics.riser import stiffness as riser_stiffness
 from .scenario import ChuteModel, Scenario
 
@@ -133,6 +133,10 @@ def stable_rates(scenario):
         d0 = f(parachute.nominal_diameter(c))
         rates["chute.rotational_damping"] = float(np.max(
             0.5 * rho * speed * f(c.drag_area_m2) * d0 ** 2 * f(c.rotational_damping) / f(parachute.inertia_diag(c)[0])))
+        if isinstance(c.riser_segments, (int, np.integer)) and c.riser_segments > 1:
+            omega = f(riser_line.highest_rate(c))
+            rates["chute.riser_segments and riser_line_density_kgpm (the line's stiffest mode, 2 N sqrt(EA / mu) / L)"] = \
+                _rate(omega, 4.0 * f(riser_line.segment_damping(c)) / f(riser_line.node_mass(c)))
     return rates
 
 
@@ -227,8 +231,11 @@ def validate(scenario):
             concrete = False
             continue
         _check_range(path, value, meta)
-    for path, value in (("scenario.vehicle.body_stations", scenario.vehicle.body_stations),
-                        ("scenario.sim.sill_substeps", scenario.sim.sill_substeps)):
+    counts = [("scenario.vehicle.body_stations", scenario.vehicle.body_stations),
+              ("scenario.sim.sill_substeps", scenario.sim.sill_substeps)]
+    if scenario.chute is not None:
+        counts.append(("scenario.chute.riser_segments", scenario.chute.riser_segments))
+    for path, value in counts:
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
             raise ScenarioError(f"{path} = {value!r}: expected a whole number (it fixes the program's loops)")
     _check_wake(scenario)
@@ -297,6 +304,9 @@ def _check_options(scenario):
         if c.in_wake and c.model != ChuteModel.KIRCHHOFF:
             raise ScenarioError(f"scenario.chute.in_wake = True needs scenario.chute.model = 'kirchhoff' (a canopy "
                                 f"with a position in the wake), got {c.model.value!r}")
+        if c.riser_segments != 1 and c.model != ChuteModel.KIRCHHOFF:
+            raise ScenarioError(f"scenario.chute.riser_segments = {c.riser_segments!r} needs scenario.chute.model = "
+                                f"'kirchhoff' (a canopy to hang the line on), got {c.model.value!r}")
         if c.in_wake and scenario.aero is None:
             raise ScenarioError("scenario.chute.in_wake = True needs scenario.aero (the wake it flies in); "
                                 "scenario.aero is None")

@@ -20,8 +20,12 @@ def damping(chute):
 
 def tension(stretch_m, stretch_rate_mps, chute):
     """Riser tension (N) for a stretch beyond the unstretched length and its rate."""
-    width = 1e-3 * chute.riser_length_m
-    k, c = stiffness(chute), damping(chute)
+    return line_tension(stretch_m, stretch_rate_mps, stiffness(chute), damping(chute), 1e-3 * chute.riser_length_m)
+
+
+def line_tension(stretch_m, stretch_rate_mps, k, c, width):
+    """Tension (N) of an elastic, tension-only line of stiffness k and damping c for a stretch
+    beyond its unstretched length and its rate; both pass through smooth ramps of `width`."""
     raw = k * soft_relu(stretch_m, width) + c * stretch_rate_mps * sigmoid(stretch_m, width)
     return sigmoid(stretch_m, width) * soft_relu(raw, k * width)
 

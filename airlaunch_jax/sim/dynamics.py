@@ -6,10 +6,11 @@ the carrier's motion, the canopy in the wake) are static choices; with the carri
 off (`scenario.carrier_motion = None`) the frame is the paper's inertial one and none of
 its terms is traced.
 """
+import jax
 import jax.numpy as jnp
 
 from ..physics.atmosphere import air_data
-from ..physics import (carrier_motion, contact, frames, parachute, riser, rigid_body, vehicle_aero,
+from ..physics import (carrier_motion, contact, frames, parachute, riser, riser_line, rigid_body, vehicle_aero,
                        vehicle_body, wake)
 from ..physics.rotation import cross, quat_derivative, quat_to_matrix, rotate, unrotate
 from ..model.scenario import ChuteModel
@@ -85,6 +86,12 @@ def chute_loads(state, rot, omega_c, t, scenario, gust_c):
 
     The gust changes the air the canopy's drag sees; its unsteady added-mass forcing is
     neglected (docs/physics.md, turbulence)."""
+    return chute_and_line_loads(state, rot, omega_c, t, scenario, gust_c)[:4]
+
+
+def chute_and_line_loads(state, rot, omega_c, t, scenario, gust_c):
+    """`chute_loads` and the rates of the riser's interior nodes (None for the massless riser).
+    The tension is the riser's at the nozzle."""
     vs, cs, c, carrier = state.vehicle, state.chute, scenario.chute, scenario.carrier
     p_n, v_n = nozzle_point(vs, rot, omega_c, scenario.vehicle)
     arm_n = p_n - vs.position_m
@@ -92,20 +99,53 @@ def chute_loads(state, rot, omega_c, t, scenario, gust_c):
     if c.model == ChuteModel.SIMPLE:
         f_n = _simple_pull(c, p_n, v_n, air_at(p_n[None, :], state, scenario)[0], gust_c, t, carrier)
         rates = BodyState(jnp.zeros(3), jnp.zeros(4), jnp.zeros(3), jnp.zeros(3))
-        return f_n, cross(arm_n, f_n), rates, safe_norm(f_n, eps=0.0)
+        return f_n, cross(arm_n, f_n), rates, safe_norm(f_n, eps=0.0), None
     w_f = frame_rate(state, scenario)
     rot_c, arm_c, p_conf, v_chute, v_conf = _canopy_kinematics(cs, c, air_at(cs.position_m[None, :], state,
                                                                               scenario)[0], w_f)
-    f_n, tension = riser.riser_force(p_n, v_n, p_conf, v_conf, c)
     rho = air_data(frames.altitude(cs.position_m, carrier)).density_kgpm3
+    line_rates = None
+    if c.riser_segments == 1:
+        f_n, tension = riser.riser_force(p_n, v_n, p_conf, v_conf, c)
+        on_conf = -f_n
+    else:
+        f_n, on_conf, line_rates, tension = _line(state, scenario, p_n, v_n, p_conf, v_conf, gust_c, rho)
     v_gust_air = cs.velocity_mps - unrotate(rot_c, canopy_air(cs.position_m, scenario, gust_c))
     f_aero, m_aero = parachute.aero_loads(c, v_gust_air, cs.angular_velocity_radps, rho, t, speed)
-    f_riser_b = unrotate(rot_c, -f_n)
+    f_riser_b = unrotate(rot_c, on_conf)
     f_b = f_aero + f_riser_b + unrotate(rot_c, c.mass_kg * gravity_at(state, scenario))
     m_b = m_aero + cross(jnp.array([1.0, 0.0, 0.0]) * parachute.line_length(c), f_riser_b)
     v_dot, w_dot = parachute.kirchhoff_rates(c, cs.velocity_mps, cs.angular_velocity_radps, f_b, m_b, rho)
     rates = BodyState(v_chute, _body_quat_rate(cs.quaternion, cs.angular_velocity_radps, rot_c, w_f), v_dot, w_dot)
-    return f_n, cross(arm_n, f_n), rates, tension
+    return f_n, cross(arm_n, f_n), rates, tension, line_rates
+
+
+def _line(state, scenario, p_n, v_n, p_conf, v_conf, gust_c, rho):
+    """The riser with mass (`physics.riser_line`): the pull on the nozzle and on the confluence
+    point, the interior nodes' rates and the tension at the nozzle. The nodes feel gravity, the
+    line's tension and drag in the local air, and the moving hold's terms (§1a)."""
+    c, nodes = scenario.chute, state.riser
+    pts = jnp.concatenate([p_n[None, :], nodes[:, :3], p_conf[None, :]], axis=0)
+    mid = 0.5 * (pts[1:] + pts[:-1])
+    air = air_at(mid, state, scenario) + air_change(mid, scenario, gust_c)
+    on_nozzle, on_conf, on_nodes, tension = riser_line.chain_forces(p_n, v_n, nodes, p_conf, v_conf, air, c, rho)
+    accel = on_nodes / riser_line.node_mass(c) + gravity_at(state, scenario)[None, :]
+    if scenario.carrier_motion is not None:
+        x = state.carrier
+        _, a_cg, q_dot = carrier_motion.rates(x, jnp.zeros(3), jnp.zeros(3), scenario.carrier_motion,
+                                              scenario.carrier, scenario.vehicle, jnp.zeros(3))
+        accel = accel - jax.vmap(lambda p, v: carrier_motion.frame_acceleration(
+            x, q_dot, a_cg, p, v, scenario.carrier_motion))(nodes[:, :3], nodes[:, 3:])
+    return on_nozzle, on_conf, jnp.concatenate([nodes[:, 3:], accel], axis=1), tension
+
+
+def air_change(points, scenario, gust_c):
+    """The air's velocity at points (n, 3) relative to the undisturbed stream: the gust, or with
+    `chute.in_wake` the wake's there minus the free stream (`canopy_air`, at several points)."""
+    if not scenario.chute.in_wake:
+        return jnp.broadcast_to(gust_c, points.shape)
+    local = wake.air_velocity(points, scenario.carrier, scenario.hold, scenario.aero, gust_c)
+    return local - frames.free_stream(scenario.carrier)[None, :]
 
 
 def canopy_air(p_canopy, scenario, gust_c):
@@ -152,6 +192,9 @@ def riser_tension(state: State, t, scenario, gust_c=None):
                                       carrier), eps=0.0)
     _, _, p_conf, _, v_conf = _canopy_kinematics(cs, c, air_at(cs.position_m[None, :], state, scenario)[0],
                                                  frame_rate(state, scenario))
+    if c.riser_segments > 1:                 # the first segment's, at the nozzle
+        first = state.riser[0]
+        return riser_line.segment_tensions(jnp.stack([p_n, first[:3]]), jnp.stack([v_n, first[3:]]), c)[0][0]
     return riser.riser_force(p_n, v_n, p_conf, v_conf, c)[1]
 
 
@@ -179,16 +222,16 @@ def derivatives(state: State, t, initial_pos, scenario, gust_c=None, gate=None):
             gust_v = gust_c + air_at(vs.position_m[None, :], state, scenario)[0] - frames.free_stream(scenario.carrier)
         f, m = vehicle_aero.air_loads(vs.position_m, rot, vs.velocity_mps, omega_c, air, scenario, gust_v)
         force, moment = force + f, moment + m
-    chute_rates, tension = None, jnp.zeros(())
+    chute_rates, line_rates, tension = None, None, jnp.zeros(())
     if scenario.chute is not None:
-        f, m, chute_rates, tension = chute_loads(state, rot, omega_c, t, scenario, gust_c)
+        f, m, chute_rates, tension, line_rates = chute_and_line_loads(state, rot, omega_c, t, scenario, gust_c)
         force, moment = force + f, moment + m
     accel, omega_dot = rigid_body.newton_euler(v.mass_kg, vehicle_body.inertia_diag(v), force, moment,
                                                rot, vs.angular_velocity_radps)
     if motion is None:
         vehicle_rates = BodyState(vs.velocity_mps, quat_derivative(vs.quaternion, vs.angular_velocity_radps),
                                   accel, omega_dot)
-        return State(vehicle_rates, chute_rates), tension
+        return State(vehicle_rates, chute_rates, None, line_rates), tension
     x, carrier = state.carrier, scenario.carrier
     r_cg = vs.position_m - carrier_motion.cg_position(motion)
     on_carrier = -(cross(r_cg, f_hold) + m_hold)           # the floor's reaction, about the carrier's CG
@@ -197,4 +240,4 @@ def derivatives(state: State, t, initial_pos, scenario, gust_c=None, gate=None):
     accel = accel - carrier_motion.frame_acceleration(x, q_dot, a_cg, vs.position_m, vs.velocity_mps, motion)
     vehicle_rates = BodyState(vs.velocity_mps, _body_quat_rate(vs.quaternion, vs.angular_velocity_radps, rot,
                                                                frame_rate(state, scenario)), accel, omega_dot)
-    return State(vehicle_rates, chute_rates, dx), tension
+    return State(vehicle_rates, chute_rates, dx, line_rates), tension

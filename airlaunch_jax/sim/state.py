@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
-from ..physics import carrier_motion, frames, parachute, vehicle_body
+from ..physics import carrier_motion, frames, parachute, riser_line, vehicle_body
 from ..physics.rotation import quat_from_axis_angle, quat_from_yaw_pitch, quat_to_matrix
 
 
@@ -28,6 +28,8 @@ class State:
     vehicle: BodyState
     chute: BodyState | None
     carrier: jax.Array | None = None   # (6,) `physics.carrier_motion`, or None: the paper's carrier
+    riser: jax.Array | None = None     # (N - 1, 6) the riser's interior nodes (position, velocity; carrier
+                                       # axes, relative to the hold), or None: the massless riser
 
 
 def initial_state(scenario) -> State:
@@ -54,6 +56,11 @@ def initial_state(scenario) -> State:
         q_c = quat_from_axis_angle(jnp.array([0.0, 1.0, 0.0]), th)
         v_air = quat_to_matrix(q_c).T @ (-u_inf)
         chute = BodyState(p_chute, q_c, v_air, zero3)
-    if scenario.carrier_motion is None:
-        return State(vehicle, chute)
-    return State(vehicle, chute, jnp.zeros(carrier_motion.N_STATE, dtype=pos.dtype))
+    carrier = None if scenario.carrier_motion is None else jnp.zeros(carrier_motion.N_STATE, dtype=pos.dtype)
+    line = None
+    if scenario.chute is not None and scenario.chute.riser_segments > 1:
+        c = scenario.chute
+        p_conf = nozzle_c + c.riser_length_m * u_hat
+        nodes = riser_line.initial_nodes(nozzle_c, p_conf, c.riser_segments)
+        line = jnp.concatenate([nodes, jnp.zeros_like(nodes)], axis=1)       # at rest in the hold
+    return State(vehicle, chute, carrier, line)
