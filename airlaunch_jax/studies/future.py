@@ -8,6 +8,9 @@ autopilot's gains halved and doubled (they are estimates: how far the answer res
 
 `chute_wake_study`: riser lengths 10-60 m, the canopy in the free stream and in the wake,
 for the analytic wake and the shipped CFD fit.
+
+`riser_line_study` (issue 30, item 3): the riser with mass against the massless one, the
+snatch load at inflation and the flight, for line densities 0.1-1 kg/m and 2-16 segments.
 """
 import csv
 import dataclasses
@@ -24,6 +27,8 @@ from ..sim.trajectory import simulate
 
 VEHICLE_MASSES_T = (20.0, 25.0, 30.0, 35.0, 40.0)
 RISER_LENGTHS_M = (10.0, 20.0, 30.0, 40.0, 50.0, 60.0)
+LINE_CASES = ((1, 0.1), (2, 0.1), (4, 0.1), (8, 0.1), (16, 0.1), (8, 0.3), (8, 1.0))   # (segments, kg/m)
+TENSION_INTERVAL_S = 0.002      # the riser study saves every 2 ms: the snatch lasts tens of them
 GAIN_SCALES = (0.5, 2.0, 5.0)
 SHOWN = ("exit_time_s", "ignition_pitch_deg", "max_pitch_rate_dps", "min_ceiling_clearance_m",
          "ignition_altitude_m")
@@ -124,6 +129,85 @@ def chute_wake_study(out_dir="results", progress=print):
         f.write(chute_table(rows))
     say(f"[{time.perf_counter() - start:6.1f} s] wrote {out_dir}/future_chute_wake.(png|csv|md)")
     return rows
+
+
+def with_line(scenario, segments, density):
+    """The scenario with the riser cut into `segments` of line density `density`, saved every
+    2 ms, and the largest step of the form 2 ms / k that resolves the line."""
+    sc = dataclasses.replace(scenario, chute=dataclasses.replace(scenario.chute, riser_segments=segments,
+                                                                 riser_line_density_kgpm=density))
+    k = max(1, int(np.ceil(TENSION_INTERVAL_S / min(stable_dt(sc), scenario.sim.dt_s))))
+    return dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, dt_s=TENSION_INTERVAL_S / k,
+                                                           output_interval_s=TENSION_INTERVAL_S))
+
+
+def riser_line_study(out_dir="results", progress=print):
+    """Run the riser-with-mass study; write future_riser_line.png, .csv and .md."""
+    say, start = _say(progress), time.perf_counter()
+    base = default_scenario()
+    rows, traces = [], {}
+    for segments, density in LINE_CASES:
+        sc = with_line(base, segments, density)
+        t0 = time.perf_counter()
+        traj = simulate(sc)
+        values = _values(traj)
+        tension = np.asarray(traj.riser_tension_n)
+        t = np.asarray(traj.t_s)
+        i = int(np.nanargmax(tension))
+        label = "massless" if segments == 1 else f"{segments} segments, {density:g} kg/m"
+        rows.append({"case": label, "segments": segments, "line_density_kgpm": density,
+                     "line_mass_kg": density * sc.chute.riser_length_m if segments > 1 else 0.0,
+                     "dt_s": sc.sim.dt_s, "peak_tension_time_s": float(t[i]),
+                     "steady_tension_kn": float(np.interp(1.0, t, tension)) / 1e3,
+                     "wall_s": time.perf_counter() - t0, **values})
+        traces[label] = (t, tension)
+        say(f"[{time.perf_counter() - start:6.1f} s] riser with mass | {label}: peak tension "
+            f"{values['peak_tension_kn']:.2f} kN at {t[i]:.3f} s, ignition pitch {values['ignition_pitch_deg']:.3f} deg "
+            f"(step {sc.sim.dt_s * 1e3:.3g} ms)")
+    _write_csv(rows, os.path.join(out_dir, "future_riser_line.csv"))
+    _plot_line(traces, os.path.join(out_dir, "future_riser_line.png"))
+    with open(os.path.join(out_dir, "future_riser_line.md"), "w") as f:
+        f.write(line_table(rows))
+    say(f"[{time.perf_counter() - start:6.1f} s] wrote {out_dir}/future_riser_line.(png|csv|md)")
+    return rows
+
+
+def line_table(rows):
+    ref = rows[0]
+    lines = ["# The riser with mass (issue 30, item 3)", "",
+             "`airlaunch study --only future`; `physics/riser_line.py`, docs/physics.md section 9a. The default "
+             "scenario with its riser cut into N segments of the given line density; tension at the nozzle, "
+             f"saved every {TENSION_INTERVAL_S * 1e3:g} ms. Each case runs at the largest step that resolves its "
+             "line (the massless one at the same 2 ms, for a like comparison).", "",
+             "| case | line mass (kg) | step (ms) | peak tension (kN) | at (s) | tension at 1 s (kN) | exit (s) "
+             "| ignition pitch (deg) | change from massless (deg) | max pitch rate (deg/s) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(
+            f"| {r['case']} | {r['line_mass_kg']:.1f} | {r['dt_s'] * 1e3:.3g} | {r['peak_tension_kn']:.2f} "
+            f"| {r['peak_tension_time_s']:.3f} | {r['steady_tension_kn']:.2f} | {r['exit_time_s']:.4f} "
+            f"| {r['ignition_pitch_deg']:.3f} | {r['ignition_pitch_deg'] - ref['ignition_pitch_deg']:+.3f} "
+            f"| {r['max_pitch_rate_dps']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _plot_line(traces, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(12, 4.2))
+    for label, (t, tension) in traces.items():
+        for a, span in zip(ax, (12.0, 0.6)):
+            keep = t <= span
+            a.plot(t[keep], tension[keep] / 1e3, label=label, lw=1.0)
+    ax[0].set(xlabel="t (s)", ylabel="riser tension at the nozzle (kN)", title="The whole flight")
+    ax[1].set(xlabel="t (s)", ylabel="riser tension at the nozzle (kN)", title="Inflation: the snatch")
+    for a in ax:
+        a.grid(alpha=0.3)
+    ax[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _write_csv(rows, path):
@@ -227,4 +311,5 @@ def _plot_chute(rows, path):
 
 def run_future_studies(out_dir="results", progress=print):
     os.makedirs(out_dir, exist_ok=True)
-    return carrier_motion_study(out_dir, progress), chute_wake_study(out_dir, progress)
+    return (carrier_motion_study(out_dir, progress), chute_wake_study(out_dir, progress),
+            riser_line_study(out_dir, progress))
