@@ -2,8 +2,8 @@
 
 The public surface; everything else is private and may change.
 """
-from .model.scenario import (Aero, Carrier, CarrierMotion, Chute, ChuteModel, Hold, Scenario, Sim, Turbulence,
-                             Vehicle, default_scenario)
+from .model.scenario import (Aero, Carrier, CarrierMotion, Chute, ChuteModel, Hold, Scenario, Sim, Slosh,
+                             Turbulence, Vehicle, default_scenario)
 from .model.dispersions import (DispersionError, Dispersions, Fixed, Normal, TruncatedNormal, Uniform,
                                 default_dispersions, load_dispersions)
 from .model.epistemic import (Epistemic, EpistemicError, Joint, default_epistemic, from_calibration,
@@ -26,7 +26,7 @@ from .calibration.fit import Calibration, calibrate
 from .wake.fit import (FitReport, WakeTable, WakeTableError, fit_wake, load_fitted_wake, load_wake_table,
                        save_fitted_wake)
 
-__all__ = ["Aero", "Carrier", "CarrierMotion", "Chute", "ChuteModel", "Hold", "Scenario", "Sim", "Turbulence", "Vehicle",
+__all__ = ["Aero", "Carrier", "CarrierMotion", "Slosh", "Chute", "ChuteModel", "Hold", "Scenario", "Sim", "Turbulence", "Vehicle",
            "default_scenario", "Metrics", "metrics", "Trajectory", "simulate", "step", "StepInfo",
            "State", "BodyState", "initial_state", "for_flight", "ScenarioError",
            "validate", "load_scenario", "save_scenario", "to_mjcf", "Dispersions", "DispersionError",

@@ -8,9 +8,9 @@ import enum
 import os
 import sys
 
-from airlaunch_jax.model.scenario import CarrierMotion, Scenario
+from airlaunch_jax.model.scenario import CarrierMotion, Scenario, Slosh
 
-OPTIONAL_PARTS = {"carrier_motion": CarrierMotion}
+OPTIONAL_PARTS = {"carrier_motion": CarrierMotion, "slosh": Slosh}
 
 UNITS = (("_npm2", "N/m per m"), ("_nspm2", "N s/m per m"), ("_npm", "N/m"), ("_nspm", "N s/m"), ("_mps", "m/s"), ("_kg", "kg"), ("_m2", "m^2"),
          ("_deg", "deg"), ("_s", "s"), ("_n", "N"), ("_m", "m"))

@@ -67,26 +67,31 @@ def test_a_wake_without_deficit_gives_the_free_stream_flight():
 
 def test_with_both_options_off_the_flight_is_the_default_bit_for_bit(tmp_path):
     """Switched off in a scenario file, the options of the paper's future work (the carrier's
-    motion, the canopy in the wake, the riser with mass) leave the default flight's every
-    sample as it was."""
+    motion, the canopy in the wake, the riser with mass, propellant slosh) leave the default
+    flight's every sample as it was."""
     path = tmp_path / "off.toml"
     aj.save_scenario(BASE, path)
     text = path.read_text()
     assert "[carrier_motion]\nenabled = false" in text and "in_wake = false" in text
-    assert "riser_segments = 1" in text
+    assert "riser_segments = 1" in text and "[slosh]\nenabled = false" in text
     loaded = aj.load_scenario(path)
     assert loaded.carrier_motion is None and loaded.chute.in_wake is False and loaded.chute.riser_segments == 1
+    assert loaded.slosh is None
     a, b = aj.simulate(BASE), aj.simulate(loaded)
     for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
-def test_both_options_round_trip_through_a_scenario_file(tmp_path):
-    sc = dataclasses.replace(_with(BASE, True), carrier_motion=dataclasses.replace(aj.CarrierMotion(),
-                                                                                   cm_q_per_rad=-25.0))
-    path = tmp_path / "on.toml"
-    aj.save_scenario(sc, path)
-    assert aj.load_scenario(path) == sc
+def test_the_options_round_trip_through_a_scenario_file(tmp_path):
+    moving = dataclasses.replace(_with(BASE, True), carrier_motion=dataclasses.replace(aj.CarrierMotion(),
+                                                                                       cm_q_per_rad=-25.0))
+    lined = dataclasses.replace(BASE, chute=dataclasses.replace(BASE.chute, riser_segments=4),
+                                sim=dataclasses.replace(BASE.sim, dt_s=1e-3))
+    sloshing = dataclasses.replace(BASE, slosh=aj.Slosh(tanks=3, fill_fraction=0.3, tank_spacing_fraction=0.3))
+    for k, sc in enumerate((moving, lined, sloshing)):
+        path = tmp_path / f"on{k}.toml"
+        aj.save_scenario(sc, path)
+        assert aj.load_scenario(path) == sc
 
 
 @pytest.mark.parametrize("change,match", [

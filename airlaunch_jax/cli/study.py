@@ -10,7 +10,7 @@ def add_parser(subparsers):
     study.add_argument("--out", default="results", help="output folder (default: results)")
     study.add_argument("--only", choices=("all", "paper", "future"), default="all",
                        help="paper: studies 3.1-3.3; future: the carrier's motion, the parachute in the "
-                            "wake and the riser with mass (default: all)")
+                            "wake, the riser with mass and propellant slosh (default: all)")
     study.set_defaults(func=cmd_study)
     return study
 
@@ -20,7 +20,7 @@ def cmd_study(args):
     if args.only in ("all", "future"):
         from ..studies.future import run_future_studies
         run_future_studies(out_dir=args.out, progress=say)
-        for name in ("future_carrier_motion.md", "future_chute_wake.md", "future_riser_line.md"):
+        for name in ("future_carrier_motion.md", "future_chute_wake.md", "future_riser_line.md", "future_slosh.md"):
             with open(os.path.join(args.out, name)) as f:
                 print()
                 print(f.read())

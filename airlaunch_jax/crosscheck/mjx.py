@@ -257,6 +257,9 @@ def mjx_simulate(scenario, key=None, *, timestep_s=MJX_TIMESTEP_S, model_hook=No
     if scenario.carrier_motion is not None:
         raise ValueError("scenario.carrier_motion: mjx_simulate cannot take it (MJX steps the vehicle in a fixed "
                          "world, and the hold would have to move under it); set it to None, or use simulate")
+    if scenario.slosh is not None:
+        raise ValueError("scenario.slosh: mjx_simulate cannot take it (the slosh masses are not in the MJCF scene); "
+                         "set it to None, or use simulate")
     if scenario.chute is not None and scenario.chute.riser_segments != 1:
         raise ValueError(f"scenario.chute.riser_segments = {scenario.chute.riser_segments!r}: mjx_simulate takes the "
                          "massless riser only (1); use simulate for the riser with mass")
@@ -283,6 +286,9 @@ def mjx_metrics_fn(scenario, *, timestep_s=MJX_TIMESTEP_S):
     if scenario.carrier_motion is not None:
         raise ValueError("scenario.carrier_motion: mjx_simulate cannot take it (MJX steps the vehicle in a fixed "
                          "world, and the hold would have to move under it); set it to None, or use simulate")
+    if scenario.slosh is not None:
+        raise ValueError("scenario.slosh: mjx_simulate cannot take it (the slosh masses are not in the MJCF scene); "
+                         "set it to None, or use simulate")
     if scenario.chute is not None and scenario.chute.riser_segments != 1:
         raise ValueError(f"scenario.chute.riser_segments = {scenario.chute.riser_segments!r}: mjx_simulate takes the "
                          "massless riser only (1); use simulate for the riser with mass")

@@ -259,6 +259,35 @@ class Sim:
 
 
 @_pytree
+class Slosh:
+    """Propellant slosh (`physics.slosh`): equal cylindrical tanks on the vehicle's axis, one
+    equivalent pendulum each. `Scenario.slosh = None` (the default) keeps the liquid frozen in
+    the rigid vehicle, as the paper does."""
+    tanks: int = _param(2, 1, 4, "tanks along the axis", static=True)
+    tank_diameter_m: float = _param(2.0, 0.1, 6.0, "[est] the 2.2 m body less wall and insulation", lo_open=True)
+    tank_length_m: float = _param(4.0, 0.1, 30.0, "[est] two tanks that hold 88 % of the vehicle's mass when full", lo_open=True)
+    fill_fraction: float = _param(0.5, 0.05, 1.0,
+                                  "[est] liquid depth over tank length under axial acceleration; the study "
+                                  "varies it")
+    liquid_density_kgpm3: float = _param(1141.0, 100.0, 2000.0, "liquid oxygen at its normal boiling point "
+                                         "(NIST Chemistry WebBook)", lo_open=True)
+    liquid_viscosity_m2ps: float = _param(1.7e-7, 0.0, 1.0e-3, "liquid oxygen: 1.9e-4 Pa s over 1141 kg/m^3 "
+                                          "(NIST Chemistry WebBook)")
+    first_tank_from_nozzle_fraction: float = _param(0.25, 0.0, 1.0, "[est] first tank's centre from the nozzle")
+    tank_spacing_fraction: float = _param(0.35, 0.0, 1.0, "[est] between tank centres, of the length")
+    baffle_damping_ratio: float = _param(0.0, 0.0, 0.5,
+                                         "damping added by baffles (ring baffles 0.01-0.05, SP-106 ch. 4); "
+                                         "0 = smooth walls")
+    rod_frequency_radps: float = _param(80.0, 1.0, 500.0,
+                                        "[numerical] stiffness of the pendulum's rod, about 20x the slosh frequency "
+                                        "in 1 g; halved and doubled in tests/test_slosh.py", lo_open=True)
+    rod_damping_ratio: float = _param(1.0, 0.0, 5.0, "[numerical] damping of the rod's stretch")
+    lock_frequency_radps: float = _param(0.0, 0.0, 2000.0,
+                                         "0 = free liquid; > 0 holds each slosh mass at its hinge (a frozen "
+                                         "liquid, for checks)")
+
+
+@_pytree
 class Scenario:
     """One extraction: carrier, hold, vehicle, air loads, parachute, turbulence and time grid."""
     carrier: Carrier = field(default_factory=Carrier)
@@ -268,8 +297,9 @@ class Scenario:
     chute: Chute | None = field(default_factory=Chute)
     turbulence: Turbulence = field(default_factory=Turbulence)
     sim: Sim = field(default_factory=Sim)
-    # the paper's future work (issue 29): off by default
+    # the paper's future work (issues 29 and 30): off by default
     carrier_motion: CarrierMotion | None = None
+    slosh: Slosh | None = None
 
 
 def default_scenario() -> Scenario:

@@ -11,7 +11,7 @@ import jax
 import numpy as np
 
 from ..physics.atmosphere import G0_MPS2, density
-from ..physics import parachute, penetration, riser_line, vehicle_body
+from ..physics import parachute, penetration, riser_line, slosh, vehicle_body
 from ..physics.riser import stiffness as riser_stiffness
 from .scenario import ChuteModel, Scenario
 
@@ -137,6 +137,11 @@ def stable_rates(scenario):
             omega = f(riser_line.highest_rate(c))
             rates["chute.riser_segments and riser_line_density_kgpm (the line's stiffest mode, 2 N sqrt(EA / mu) / L)"] = \
                 _rate(omega, 4.0 * f(riser_line.segment_damping(c)) / f(riser_line.node_mass(c)))
+    sl = scenario.slosh
+    if sl is not None:
+        rates["slosh.rod_frequency_radps and rod_damping_ratio"] = _rate(
+            f(sl.rod_frequency_radps), 2.0 * f(sl.rod_damping_ratio) * f(sl.rod_frequency_radps))
+        rates["slosh.lock_frequency_radps"] = _rate(f(sl.lock_frequency_radps), 2.0 * f(sl.lock_frequency_radps))
     return rates
 
 
@@ -241,6 +246,7 @@ def validate(scenario):
     _check_wake(scenario)
     _check_options(scenario)
     _check_carrier_mass(scenario)
+    _check_slosh(scenario)
     v = scenario.vehicle
     if _all_concrete(v.cradle_aft_m, v.cradle_fwd_m, v.length_m):
         if not float(v.cradle_aft_m) < float(v.cradle_fwd_m) <= float(v.length_m):
@@ -310,6 +316,28 @@ def _check_options(scenario):
         if c.in_wake and scenario.aero is None:
             raise ScenarioError("scenario.chute.in_wake = True needs scenario.aero (the wake it flies in); "
                                 "scenario.aero is None")
+
+
+def _check_slosh(scenario):
+    sl, v = scenario.slosh, scenario.vehicle
+    if sl is None:
+        return
+    if scenario.carrier_motion is not None:
+        raise ScenarioError("scenario.slosh with scenario.carrier_motion: not supported together yet (the slosh "
+                            "masses take no moving-frame terms); set one of them to None")
+    if isinstance(sl.tanks, (bool, np.bool_)) or not isinstance(sl.tanks, (int, np.integer)):
+        raise ScenarioError(f"scenario.slosh.tanks = {sl.tanks!r}: expected a whole number (it fixes the state's size)")
+    if not _all_concrete(sl.first_tank_from_nozzle_fraction, sl.tank_spacing_fraction, sl.tank_diameter_m,
+                         sl.tank_length_m, sl.fill_fraction, sl.liquid_density_kgpm3, v.mass_kg):
+        return
+    last = float(sl.first_tank_from_nozzle_fraction) + (sl.tanks - 1) * float(sl.tank_spacing_fraction)
+    if last > 1.0:
+        raise ScenarioError(f"scenario.slosh.tank_spacing_fraction = {float(sl.tank_spacing_fraction)!r} puts tank "
+                            f"{sl.tanks} at {last:.3g} of the length from the nozzle, past the nose (allowed up to 1)")
+    liquid = sl.tanks * float(slosh.liquid_mass(sl))
+    if not liquid < float(v.mass_kg):
+        raise ScenarioError(f"scenario.slosh.fill_fraction = {float(sl.fill_fraction)!r} holds {liquid:.4g} kg of liquid "
+                            f"in {sl.tanks} tanks, not less than scenario.vehicle.mass_kg = {float(v.mass_kg)!r}")
 
 
 def _check_carrier_mass(scenario):

@@ -10,8 +10,8 @@ import jax
 import jax.numpy as jnp
 
 from ..physics.atmosphere import air_data
-from ..physics import (carrier_motion, contact, frames, parachute, riser, riser_line, rigid_body, vehicle_aero,
-                       vehicle_body, wake)
+from ..physics import (carrier_motion, contact, frames, parachute, riser, riser_line, rigid_body, slosh,
+                       vehicle_aero, vehicle_body, wake)
 from ..physics.rotation import cross, quat_derivative, quat_to_matrix, rotate, unrotate
 from ..model.scenario import ChuteModel
 from ..physics.smooth import safe_norm
@@ -139,6 +139,28 @@ def _line(state, scenario, p_n, v_n, p_conf, v_conf, gust_c, rho):
     return on_nozzle, on_conf, jnp.concatenate([nodes[:, 3:], accel], axis=1), tension
 
 
+def _with_slosh(state, scenario, rot, omega_c, force, moment):
+    """Newton-Euler for the vehicle less its slosh masses, and the slosh masses' rates
+    (`physics.slosh`). `force` holds the whole vehicle's weight and the loads on it, `moment`
+    their moment about the vehicle's reference CG (the body origin, where the weight acts)."""
+    vs, v, sl = state.vehicle, scenario.vehicle, scenario.slosh
+    m_r, d_r, i_r = slosh.rigid_part(sl, v, vehicle_body.inertia_diag(v))
+    m1 = slosh.slosh_mass(sl)
+    g = gravity_at(state, scenario)
+    p_h, v_h = slosh.hinge_points(sl, v, vs.position_m, rot, vs.velocity_mps, omega_c)
+    on_bobs = slosh.bob_forces(sl, state.slosh, p_h, v_h)
+    loads = force - v.mass_kg * g - jnp.sum(on_bobs, axis=0)        # everything but weight, at or about O
+    arm_r = rot[:, 0] * d_r                                           # O to the rigid part's CG
+    m_loads = moment + jnp.sum(cross(p_h - vs.position_m[None, :], -on_bobs), axis=0)
+    m_rcg = m_loads - cross(arm_r, loads)
+    a_rcg, omega_dot = rigid_body.newton_euler(m_r, i_r, loads + m_r * g, m_rcg, rot, vs.angular_velocity_radps)
+    w_c = rotate(rot, vs.angular_velocity_radps)
+    alpha_c = rotate(rot, omega_dot)
+    accel = a_rcg - cross(alpha_c, arm_r) - cross(w_c, cross(w_c, arm_r))
+    bob_rates = jnp.concatenate([state.slosh[:, 3:], on_bobs / m1 + g[None, :]], axis=1)
+    return accel, omega_dot, bob_rates
+
+
 def air_change(points, scenario, gust_c):
     """The air's velocity at points (n, 3) relative to the undisturbed stream: the gust, or with
     `chute.in_wake` the wake's there minus the free stream (`canopy_air`, at several points)."""
@@ -226,6 +248,11 @@ def derivatives(state: State, t, initial_pos, scenario, gust_c=None, gate=None):
     if scenario.chute is not None:
         f, m, chute_rates, tension, line_rates = chute_and_line_loads(state, rot, omega_c, t, scenario, gust_c)
         force, moment = force + f, moment + m
+    if scenario.slosh is not None:
+        accel, omega_dot, bob_rates = _with_slosh(state, scenario, rot, omega_c, force, moment)
+        vehicle_rates = BodyState(vs.velocity_mps, quat_derivative(vs.quaternion, vs.angular_velocity_radps),
+                                  accel, omega_dot)
+        return State(vehicle_rates, chute_rates, None, line_rates, bob_rates), tension
     accel, omega_dot = rigid_body.newton_euler(v.mass_kg, vehicle_body.inertia_diag(v), force, moment,
                                                rot, vs.angular_velocity_radps)
     if motion is None:

@@ -200,7 +200,7 @@ def _renormalise(state):
         if b is None:
             return None
         return BodyState(b.position_m, quat_normalize(b.quaternion), b.velocity_mps, b.angular_velocity_radps)
-    return State(fix(state.vehicle), fix(state.chute), state.carrier, state.riser)
+    return State(fix(state.vehicle), fix(state.chute), state.carrier, state.riser, state.slosh)
 
 
 def _wrap(a):

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
-from ..physics import carrier_motion, frames, parachute, riser_line, vehicle_body
+from ..physics import carrier_motion, frames, parachute, riser_line, slosh, vehicle_body
 from ..physics.rotation import quat_from_axis_angle, quat_from_yaw_pitch, quat_to_matrix
 
 
@@ -30,6 +30,7 @@ class State:
     carrier: jax.Array | None = None   # (6,) `physics.carrier_motion`, or None: the paper's carrier
     riser: jax.Array | None = None     # (N - 1, 6) the riser's interior nodes (position, velocity; carrier
                                        # axes, relative to the hold), or None: the massless riser
+    slosh: jax.Array | None = None     # (tanks, 6) the slosh masses (`physics.slosh`), or None: frozen liquid
 
 
 def initial_state(scenario) -> State:
@@ -56,11 +57,14 @@ def initial_state(scenario) -> State:
         q_c = quat_from_axis_angle(jnp.array([0.0, 1.0, 0.0]), th)
         v_air = quat_to_matrix(q_c).T @ (-u_inf)
         chute = BodyState(p_chute, q_c, v_air, zero3)
-    carrier = None if scenario.carrier_motion is None else jnp.zeros(carrier_motion.N_STATE, dtype=pos.dtype)
+    motion = None if scenario.carrier_motion is None else jnp.zeros(carrier_motion.N_STATE, dtype=pos.dtype)
     line = None
     if scenario.chute is not None and scenario.chute.riser_segments > 1:
         c = scenario.chute
         p_conf = nozzle_c + c.riser_length_m * u_hat
         nodes = riser_line.initial_nodes(nozzle_c, p_conf, c.riser_segments)
         line = jnp.concatenate([nodes, jnp.zeros_like(nodes)], axis=1)       # at rest in the hold
-    return State(vehicle, chute, carrier, line)
+    bobs = None
+    if scenario.slosh is not None:
+        bobs = slosh.initial_bobs(scenario.slosh, v, pos, rot, frames.gravity(carrier))
+    return State(vehicle, chute, motion, line, bobs)

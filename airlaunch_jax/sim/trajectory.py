@@ -39,6 +39,7 @@ class Trajectory:
     finite: jax.Array                 # () bool
     carrier_state: jax.Array | None = None   # (n, 6) `physics.carrier_motion`'s state, or None: the
                                              # paper's carrier (speed, flight path, pitch, rate, integral, climb)
+    slosh_state: jax.Array | None = None     # (n, tanks, 6) the slosh masses (`physics.slosh`), or None
 
 
 def _grid(sim):
@@ -132,7 +133,8 @@ def trajectory_of(run, samples, first, scenario, interval_s):
         riser_tension_n=mask(tension), vehicle_position_m=mask(states.vehicle.position_m),
         vehicle_quaternion=mask(states.vehicle.quaternion), chute_position_m=mask(chute_pos),
         running=run, finite=run.finite,
-        carrier_state=None if states.carrier is None else mask(states.carrier))
+        carrier_state=None if states.carrier is None else mask(states.carrier),
+        slosh_state=None if states.slosh is None else mask(states.slosh))
 
 
 # jax's own cache, keyed on (axis_name, calm, options) and the scenario's structure

@@ -11,6 +11,9 @@ for the analytic wake and the shipped CFD fit.
 
 `riser_line_study` (issue 30, item 3): the riser with mass against the massless one, the
 snatch load at inflation and the flight, for line densities 0.1-1 kg/m and 2-16 segments.
+
+`slosh_study` (issue 30, item 4): propellant slosh against the frozen liquid, for fill levels
+0.2-0.95 and one, two or three tanks holding the same liquid (8 m of tank in all).
 """
 import csv
 import dataclasses
@@ -19,7 +22,7 @@ import time
 
 import numpy as np
 
-from ..model.scenario import CarrierMotion, default_scenario
+from ..model.scenario import CarrierMotion, Slosh, default_scenario
 from ..model.validation import stable_dt
 from ..montecarlo.criteria import IGNITION_WINDOW_DEG
 from ..sim.metrics import metrics
@@ -29,6 +32,9 @@ VEHICLE_MASSES_T = (20.0, 25.0, 30.0, 35.0, 40.0)
 RISER_LENGTHS_M = (10.0, 20.0, 30.0, 40.0, 50.0, 60.0)
 LINE_CASES = ((1, 0.1), (2, 0.1), (4, 0.1), (8, 0.1), (16, 0.1), (8, 0.3), (8, 1.0))   # (segments, kg/m)
 TENSION_INTERVAL_S = 0.002      # the riser study saves every 2 ms: the snatch lasts tens of them
+FILLS = (0.2, 0.4, 0.6, 0.8, 0.95)
+TANK_LAYOUTS = {1: (0.45, 0.0), 2: (0.25, 0.35), 3: (0.2, 0.25)}   # first tank's centre, spacing (of L)
+TANK_TOTAL_M = 8.0
 GAIN_SCALES = (0.5, 2.0, 5.0)
 SHOWN = ("exit_time_s", "ignition_pitch_deg", "max_pitch_rate_dps", "min_ceiling_clearance_m",
          "ignition_altitude_m")
@@ -148,7 +154,6 @@ def riser_line_study(out_dir="results", progress=print):
     rows, traces = [], {}
     for segments, density in LINE_CASES:
         sc = with_line(base, segments, density)
-        t0 = time.perf_counter()
         traj = simulate(sc)
         values = _values(traj)
         tension = np.asarray(traj.riser_tension_n)
@@ -159,7 +164,7 @@ def riser_line_study(out_dir="results", progress=print):
                      "line_mass_kg": density * sc.chute.riser_length_m if segments > 1 else 0.0,
                      "dt_s": sc.sim.dt_s, "peak_tension_time_s": float(t[i]),
                      "steady_tension_kn": float(np.interp(1.0, t, tension)) / 1e3,
-                     "wall_s": time.perf_counter() - t0, **values})
+                     **values})
         traces[label] = (t, tension)
         say(f"[{time.perf_counter() - start:6.1f} s] riser with mass | {label}: peak tension "
             f"{values['peak_tension_kn']:.2f} kN at {t[i]:.3f} s, ignition pitch {values['ignition_pitch_deg']:.3f} deg "
@@ -205,6 +210,103 @@ def _plot_line(traces, path):
     for a in ax:
         a.grid(alpha=0.3)
     ax[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def with_tanks(scenario, tanks, fill):
+    first, spacing = TANK_LAYOUTS[tanks]
+    return dataclasses.replace(scenario, slosh=Slosh(tanks=tanks, tank_length_m=TANK_TOTAL_M / tanks,
+                                                     fill_fraction=fill, first_tank_from_nozzle_fraction=first,
+                                                     tank_spacing_fraction=spacing))
+
+
+def ripple(traj, frozen, span_s=1.5):
+    """The largest difference (deg/s) between the pitch rate and the frozen liquid's within
+    span_s of ignition: what the slosh puts on the pitch rate there."""
+    t, q = np.asarray(traj.t_s), np.asarray(traj.pitch_rate_dps)
+    t_ign = float(metrics(traj).ignition_time_s)
+    keep = np.abs(t - t_ign) <= span_s
+    return float(np.max(np.abs(q[keep] - np.asarray(frozen.pitch_rate_dps)[keep])))
+
+
+def slosh_study(out_dir="results", progress=print):
+    """Run the slosh study; write future_slosh.png, .csv and .md."""
+    from ..physics.slosh import frequency, slosh_mass, whole_cg_body
+    from ..physics.rotation import quat_to_matrix
+    import jax
+    say, start = _say(progress), time.perf_counter()
+    base = default_scenario()
+    frozen_traj = simulate(base)
+    frozen = _values(frozen_traj)
+    rows, traces = [], {}
+    for tanks in TANK_LAYOUTS:
+        for fill in FILLS:
+            sc = with_tanks(base, tanks, fill)
+            traj = simulate(sc)
+            values = {**_values(traj), "ripple_dps": ripple(traj, frozen_traj)}
+            sl = sc.slosh
+            cg = np.asarray(jax.vmap(lambda p, q, b: whole_cg_body(sl, sc.vehicle, p, quat_to_matrix(q), b))(
+                traj.vehicle_position_m, traj.vehicle_quaternion, traj.slosh_state))
+            rows.append({"tanks": tanks, "fill_fraction": fill, "slosh_mass_kg": float(slosh_mass(sl)) * tanks,
+                         "frequency_1g_hz": float(frequency(sl)) / (2 * np.pi),
+                         "cg_travel_axial_m": float(cg[:, 0].max() - cg[:, 0].min()),
+                         "cg_travel_normal_m": float(np.hypot(cg[:, 1], cg[:, 2]).max()),
+                         **values, "frozen_ignition_pitch_deg": frozen["ignition_pitch_deg"]})
+            traces[(tanks, fill)] = (np.asarray(traj.t_s), np.asarray(traj.pitch_rate_dps), cg[:, 0])
+            say(f"[{time.perf_counter() - start:6.1f} s] slosh | {tanks} tank(s), fill {fill:g}: ignition pitch "
+                f"{frozen['ignition_pitch_deg']:.2f} -> {values['ignition_pitch_deg']:.2f} deg, ripple "
+                f"{values['ripple_dps']:.3f} deg/s, CG travel {rows[-1]['cg_travel_axial_m'] * 100:.1f} cm")
+    _write_csv(rows, os.path.join(out_dir, "future_slosh.csv"))
+    _plot_slosh(rows, traces, (np.asarray(frozen_traj.t_s), np.asarray(frozen_traj.pitch_rate_dps)),
+                os.path.join(out_dir, "future_slosh.png"))
+    with open(os.path.join(out_dir, "future_slosh.md"), "w") as f:
+        f.write(slosh_table(rows, frozen))
+    say(f"[{time.perf_counter() - start:6.1f} s] wrote {out_dir}/future_slosh.(png|csv|md)")
+    return rows
+
+
+def slosh_table(rows, frozen):
+    lines = ["# Propellant slosh (issue 30, item 4)", "",
+             "`airlaunch study --only future`; `physics/slosh.py`, docs/physics.md section 3a. Liquid oxygen in "
+             f"{TANK_TOTAL_M:g} m of 2 m tanks on the axis (one, two or three tanks of the same total), filled to "
+             "the given depth; one equivalent pendulum a tank. Frozen: the liquid locked in the rigid vehicle "
+             f"(the default): ignition pitch {frozen['ignition_pitch_deg']:.3f} deg. Ripple: the largest "
+             "difference of the pitch rate from the frozen liquid's within 1.5 s of ignition. CG travel: the whole "
+             "vehicle's CG along the axis (range over the flight) and off it (largest).", "",
+             "| tanks | fill | slosh mass (kg) | mode in 1 g (Hz) | ignition pitch (deg) | change from frozen (deg) "
+             "| pitch-rate ripple at ignition (deg/s) | CG travel along / off the axis (cm) | exit (s) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(
+            f"| {r['tanks']} | {r['fill_fraction']:g} | {r['slosh_mass_kg']:.0f} | {r['frequency_1g_hz']:.2f} "
+            f"| {r['ignition_pitch_deg']:.3f} | {r['ignition_pitch_deg'] - frozen['ignition_pitch_deg']:+.3f} "
+            f"| {r['ripple_dps']:.3f} | {100 * r['cg_travel_axial_m']:.1f} / {100 * r['cg_travel_normal_m']:.1f} "
+            f"| {r['exit_time_s']:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _plot_slosh(rows, traces, frozen, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.2))
+    ax[0].plot(*frozen, "k--", lw=1.0, label="frozen liquid")
+    for fill in (0.2, 0.6, 0.95):
+        t, q, _ = traces[(2, fill)]
+        ax[0].plot(t, q, lw=1.0, label=f"2 tanks, fill {fill:g}")
+        ax[2].plot(t, 100 * (traces[(2, fill)][2] - traces[(2, fill)][2][0]), lw=1.0, label=f"2 tanks, fill {fill:g}")
+    ax[0].set(xlabel="t (s)", ylabel="pitch rate (deg/s)", title="Pitch rate")
+    for tanks, marker in ((1, "o"), (2, "s"), (3, "^")):
+        rs = [r for r in rows if r["tanks"] == tanks]
+        ax[1].plot([r["fill_fraction"] for r in rs], [r["ignition_pitch_deg"] - r["frozen_ignition_pitch_deg"] for r in rs],
+                   marker + "-", label=f"{tanks} tank(s)")
+    ax[1].set(xlabel="fill (depth / tank length)", ylabel="ignition pitch change (deg)", title="Against the frozen liquid")
+    ax[2].set(xlabel="t (s)", ylabel="CG travel along the axis (cm)", title="The whole vehicle's CG")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -312,4 +414,4 @@ def _plot_chute(rows, path):
 def run_future_studies(out_dir="results", progress=print):
     os.makedirs(out_dir, exist_ok=True)
     return (carrier_motion_study(out_dir, progress), chute_wake_study(out_dir, progress),
-            riser_line_study(out_dir, progress))
+            riser_line_study(out_dir, progress), slosh_study(out_dir, progress))
