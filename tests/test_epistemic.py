@@ -61,8 +61,8 @@ def test_the_default_round_trips_through_its_file(tmp_path):
       "joint": [{"paths": ["vehicle.cg_from_nozzle_fraction"], "mean_u": [0.0], "covariance_u": [[1.0]], "rho": 1}]},
      ["joint[0]", "rho"]),
 ])
-def test_malformed_files_are_refused_by_name(tmp_path, data, words):
-    import tomllib  # noqa: F401  (the dict is what a TOML file parses to)
+def test_malformed_files_are_refused_by_name(data, words):
+    """The dicts are what a TOML file parses to."""
     with pytest.raises(EpistemicError) as err:
         e = epistemic_from_dict(data)
         e.check(BASE)

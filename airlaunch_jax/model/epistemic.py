@@ -258,24 +258,6 @@ class Epistemic:
                          (Joint(tuple(others), tuple(m.tolist()), tuple(map(tuple, c.tolist())),
                                 f"conditioned on {path} = {value:g}"),)), u_j
 
-    def with_marginal(self, path, dist, source=""):
-        """A copy with one independent path added (or a marginal replaced: it leaves its joint)."""
-        marg = dict(self.marginals)
-        marg[path] = dist
-        src = dict(self.sources)
-        src[path] = source
-        joints = []
-        for j in self.joints:
-            if path in j.paths:
-                keep = [i for i, p in enumerate(j.paths) if p != path]
-                if keep:
-                    c = np.asarray(j.covariance_u, float)[np.ix_(keep, keep)]
-                    joints.append(Joint(tuple(j.paths[i] for i in keep), tuple(j.mean_u[i] for i in keep),
-                                        tuple(map(tuple, c.tolist())), j.source))
-            else:
-                joints.append(j)
-        return Epistemic(marg, src, tuple(joints))
-
 
 def draw_epistemic(structure, numbers, key, dtype=jnp.float32):
     """{path: value} of one epistemic draw: the marginals' `structure` (`Epistemic.structure`)
