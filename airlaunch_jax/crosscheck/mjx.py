@@ -245,15 +245,8 @@ def _check_grid(scenario, timestep_s):
                          f"of MJX steps of {timestep_s!r} s")
 
 
-def mjx_simulate(scenario, key=None, *, timestep_s=MJX_TIMESTEP_S, model_hook=None) -> Trajectory:
-    """Simulate one extraction with MJX's rigid-body and contact mechanics and the
-    simulator's loads; the same `Trajectory` as `simulate` (samples every
-    `scenario.sim.output_interval_s` over `scenario.sim.duration_s`).
-
-    `key` draws the turbulence realisation, as in `simulate` (the same gusts, interpolated to
-    the MJX step). timestep_s: MJX's step (s). Precision follows JAX's (float64 with x64).
-    `model_hook`, if given, maps the `mjx.Model` to the one stepped (tests plant errors with it)."""
-    validate(scenario)
+def _refuse_options(scenario):
+    """The options of the paper's future work that the MJX scene cannot hold, refused by name."""
     if scenario.carrier_motion is not None:
         raise ValueError("scenario.carrier_motion: mjx_simulate cannot take it (MJX steps the vehicle in a fixed "
                          "world, and the hold would have to move under it); set it to None, or use simulate")
@@ -263,6 +256,18 @@ def mjx_simulate(scenario, key=None, *, timestep_s=MJX_TIMESTEP_S, model_hook=No
     if scenario.chute is not None and scenario.chute.riser_segments != 1:
         raise ValueError(f"scenario.chute.riser_segments = {scenario.chute.riser_segments!r}: mjx_simulate takes the "
                          "massless riser only (1); use simulate for the riser with mass")
+
+
+def mjx_simulate(scenario, key=None, *, timestep_s=MJX_TIMESTEP_S, model_hook=None) -> Trajectory:
+    """Simulate one extraction with MJX's rigid-body and contact mechanics and the
+    simulator's loads; the same `Trajectory` as `simulate` (samples every
+    `scenario.sim.output_interval_s` over `scenario.sim.duration_s`).
+
+    `key` draws the turbulence realisation, as in `simulate` (the same gusts, interpolated to
+    the MJX step). timestep_s: MJX's step (s). Precision follows JAX's (float64 with x64).
+    `model_hook`, if given, maps the `mjx.Model` to the one stepped (tests plant errors with it)."""
+    validate(scenario)
+    _refuse_options(scenario)
     _check_grid(scenario, timestep_s)
     mx, dx0, _ = scene(scenario, timestep_s)
     if model_hook is not None:
@@ -283,15 +288,7 @@ def mjx_metrics_fn(scenario, *, timestep_s=MJX_TIMESTEP_S):
         f = jax.jit(jax.vmap(mjx_metrics_fn(s)), in_axes=(0, None))
     """
     validate(scenario)
-    if scenario.carrier_motion is not None:
-        raise ValueError("scenario.carrier_motion: mjx_simulate cannot take it (MJX steps the vehicle in a fixed "
-                         "world, and the hold would have to move under it); set it to None, or use simulate")
-    if scenario.slosh is not None:
-        raise ValueError("scenario.slosh: mjx_simulate cannot take it (the slosh masses are not in the MJCF scene); "
-                         "set it to None, or use simulate")
-    if scenario.chute is not None and scenario.chute.riser_segments != 1:
-        raise ValueError(f"scenario.chute.riser_segments = {scenario.chute.riser_segments!r}: mjx_simulate takes the "
-                         "massless riser only (1); use simulate for the riser with mass")
+    _refuse_options(scenario)
     _check_grid(scenario, timestep_s)
     mx, dx0, _ = scene(scenario, timestep_s)
     n, k = _grid(scenario, timestep_s)

@@ -304,6 +304,12 @@ def _plot_slosh(rows, traces, frozen, path):
                    marker + "-", label=f"{tanks} tank(s)")
     ax[1].set(xlabel="fill (depth / tank length)", ylabel="ignition pitch change (deg)", title="Against the frozen liquid")
     ax[2].set(xlabel="t (s)", ylabel="CG travel along the axis (cm)", title="The whole vehicle's CG")
+    _finish(fig, ax, path)
+
+
+def _finish(fig, ax, path):
+    """Grid and legend on every panel, then the figure to `path`."""
+    import matplotlib.pyplot as plt
     for a in ax:
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
@@ -382,12 +388,7 @@ def _plot_carrier(rows, traces, path):
     ax[2].plot(m, [r["moving_ignition_pitch_deg"] for r in masses], "s-", label="moving carrier")
     ax[2].axhspan(lo, hi, color="green", alpha=0.1)
     ax[2].set(xlabel="vehicle mass (t)", ylabel="ignition pitch (deg)", title="Ignition pitch against mass")
-    for a in ax:
-        a.grid(alpha=0.3)
-        a.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(fig, ax, path)
 
 
 def _plot_chute(rows, path):
