@@ -73,7 +73,7 @@ def test_a_tension_wave_runs_at_sqrt_ea_over_mu():
     equation; the lumped line's front spreads over a few segments' transit)."""
     n = 60
     c = chute(riser_segments=n, riser_damping_ratio=0.0, riser_drag_coefficient=0.0)
-    ea, mu, length = float(riser_line.axial_stiffness(c)), c.riser_line_density_kgpm, c.riser_length_m
+    ea, length = float(riser_line.axial_stiffness(c)), c.riser_length_m
     speed = float(riser_line.wave_speed(c))
     strain = 0.02
     x = jnp.linspace(0.0, -length * (1 + strain), n + 1)
@@ -184,3 +184,40 @@ def test_mjx_refuses_the_line_by_name():
     sc = dataclasses.replace(BASE, chute=chute(riser_segments=2), sim=dataclasses.replace(BASE.sim, dt_s=2e-3))
     with pytest.raises(ValueError, match="scenario.chute.riser_segments = 2"):
         mjx_simulate(sc)
+
+
+def test_a_slack_node_falls_freely_in_the_world_while_the_carrier_moves():
+    """With the moving carrier (§1a), an interior node of a slack, dragless line is a free
+    particle: its world acceleration is g. The world acceleration is rebuilt from the hold's
+    kinematics alone, the time derivative (forward mode) of the node's world velocity along the
+    state's rates: the carrier's own rates and the node's hold-relative velocity and
+    acceleration. The vehicle rests on the floor, so the floor's reaction and the trim moment
+    drive the carrier; a frame that left them out (the carrier alone, unloaded) is off by
+    about 1 m/s^2."""
+    from airlaunch_jax.physics import carrier_motion as cm
+    from airlaunch_jax.sim import dynamics
+    from airlaunch_jax.physics import parachute
+    from airlaunch_jax.sim.state import initial_state
+    sc = dataclasses.replace(BASE, carrier_motion=aj.CarrierMotion(),
+                             chute=chute(riser_segments=2, riser_drag_coefficient=0.0))
+    s0 = initial_state(sc)
+    length = sc.chute.riser_length_m
+    aft = (s0.chute.position_m - s0.riser[0, :3]) / jnp.linalg.norm(s0.chute.position_m - s0.riser[0, :3])
+    nozzle = s0.riser[0, :3] - 0.5 * length * aft          # the one node starts midway along the line
+    # the node 2 m aft of the nozzle and the confluence point 4 m: both 15 m segments slack
+    p_node = nozzle + 2.0 * aft
+    p_canopy = nozzle + (4.0 + float(parachute.line_length(sc.chute))) * aft
+    cs = dataclasses.replace(s0.chute, position_m=p_canopy)
+    v_node = jnp.array([-2.0, 0.5, 1.0])
+    x0 = jnp.array([1.0, 0.02, 0.03, 0.02, 0.0, 0.0])
+    state = dataclasses.replace(s0, chute=cs, carrier=x0, riser=jnp.concatenate([p_node, v_node])[None, :])
+    rates, _ = dynamics.derivatives(state, 0.0, s0.vehicle.position_m, sc)
+    a_rel = rates.riser[0, 3:]
+    mo, ca = sc.carrier_motion, sc.carrier
+    _, a_world = jax.jvp(lambda x, p, v: cm.point_velocity_world(x, p, v, mo, ca),
+                         (x0, p_node, v_node), (rates.carrier, v_node, a_rel))
+    np.testing.assert_allclose(np.asarray(a_world), np.asarray(G), rtol=0, atol=1e-9)
+    # and the carrier was driven: its pitch acceleration differs from the unloaded carrier's
+    unloaded = cm.rates(x0, jnp.zeros(3), jnp.zeros(3), mo, ca, sc.vehicle, jnp.zeros(3))
+    assert abs(float(rates.carrier[3] - unloaded[2])) > 1e-3
+    assert float(jnp.linalg.norm(rates.carrier[:2] - unloaded[0][:2])) > 1e-3

@@ -89,9 +89,11 @@ def chute_loads(state, rot, omega_c, t, scenario, gust_c):
     return chute_and_line_loads(state, rot, omega_c, t, scenario, gust_c)[:4]
 
 
-def chute_and_line_loads(state, rot, omega_c, t, scenario, gust_c):
+def chute_and_line_loads(state, rot, omega_c, t, scenario, gust_c, frame=None):
     """`chute_loads` and the rates of the riser's interior nodes (None for the massless riser).
-    The tension is the riser's at the nozzle."""
+    The tension is the riser's at the nozzle. `frame`: the moving hold's centre-of-gravity
+    acceleration and pitch acceleration, `(a_cg, q_dot)` from `carrier_motion.rates`, which the
+    riser's nodes need with `scenario.carrier_motion` (None with the fixed carrier)."""
     vs, cs, c, carrier = state.vehicle, state.chute, scenario.chute, scenario.carrier
     p_n, v_n = nozzle_point(vs, rot, omega_c, scenario.vehicle)
     arm_n = p_n - vs.position_m
@@ -109,7 +111,7 @@ def chute_and_line_loads(state, rot, omega_c, t, scenario, gust_c):
         f_n, tension = riser.riser_force(p_n, v_n, p_conf, v_conf, c)
         on_conf = -f_n
     else:
-        f_n, on_conf, line_rates, tension = _line(state, scenario, p_n, v_n, p_conf, v_conf, gust_c, rho)
+        f_n, on_conf, line_rates, tension = _line(state, scenario, p_n, v_n, p_conf, v_conf, gust_c, rho, frame)
     v_gust_air = cs.velocity_mps - unrotate(rot_c, canopy_air(cs.position_m, scenario, gust_c))
     f_aero, m_aero = parachute.aero_loads(c, v_gust_air, cs.angular_velocity_radps, rho, t, speed)
     f_riser_b = unrotate(rot_c, on_conf)
@@ -120,10 +122,12 @@ def chute_and_line_loads(state, rot, omega_c, t, scenario, gust_c):
     return f_n, cross(arm_n, f_n), rates, tension, line_rates
 
 
-def _line(state, scenario, p_n, v_n, p_conf, v_conf, gust_c, rho):
+def _line(state, scenario, p_n, v_n, p_conf, v_conf, gust_c, rho, frame=None):
     """The riser with mass (`physics.riser_line`): the pull on the nozzle and on the confluence
     point, the interior nodes' rates and the tension at the nozzle. The nodes feel gravity, the
-    line's tension and drag in the local air, and the moving hold's terms (§1a)."""
+    line's tension and drag in the local air, and the moving hold's terms (§1a) from `frame`,
+    the hold's `(a_cg, q_dot)` as `derivatives` finds them (the floor's reaction and the trim
+    moment included)."""
     c, nodes = scenario.chute, state.riser
     pts = jnp.concatenate([p_n[None, :], nodes[:, :3], p_conf[None, :]], axis=0)
     mid = 0.5 * (pts[1:] + pts[:-1])
@@ -131,9 +135,10 @@ def _line(state, scenario, p_n, v_n, p_conf, v_conf, gust_c, rho):
     on_nozzle, on_conf, on_nodes, tension = riser_line.chain_forces(p_n, v_n, nodes, p_conf, v_conf, air, c, rho)
     accel = on_nodes / riser_line.node_mass(c) + gravity_at(state, scenario)[None, :]
     if scenario.carrier_motion is not None:
-        x = state.carrier
-        _, a_cg, q_dot = carrier_motion.rates(x, jnp.zeros(3), jnp.zeros(3), scenario.carrier_motion,
-                                              scenario.carrier, scenario.vehicle, jnp.zeros(3))
+        if frame is None:
+            raise ValueError("chute.riser_segments > 1 with carrier_motion needs the hold's motion "
+                             "(frame=(a_cg, q_dot)); call dynamics.derivatives")
+        x, (a_cg, q_dot) = state.carrier, frame
         accel = accel - jax.vmap(lambda p, v: carrier_motion.frame_acceleration(
             x, q_dot, a_cg, p, v, scenario.carrier_motion))(nodes[:, :3], nodes[:, 3:])
     return on_nozzle, on_conf, jnp.concatenate([nodes[:, 3:], accel], axis=1), tension
@@ -237,6 +242,12 @@ def derivatives(state: State, t, initial_pos, scenario, gust_c=None, gate=None):
     force = v.mass_kg * gravity_at(state, scenario)
     f_hold, m_hold = hold_loads(vs, rot, omega_c, t, initial_pos, scenario, gate)
     force, moment = force + f_hold, m_hold
+    if motion is not None:                      # the hold's motion: the floor's reaction and the trim
+        x, carrier = state.carrier, scenario.carrier
+        r_cg = vs.position_m - carrier_motion.cg_position(motion)
+        on_carrier = -(cross(r_cg, f_hold) + m_hold)       # about the carrier's CG
+        m_trim = carrier_motion.trim_moment(motion, carrier, v, initial_pos)
+        dx, a_cg, q_dot = carrier_motion.rates(x, -f_hold, on_carrier, motion, carrier, v, m_trim)
     if scenario.aero is not None:
         air = air_data(frames.altitude(vs.position_m, scenario.carrier))
         gust_v = gust_c
@@ -246,7 +257,9 @@ def derivatives(state: State, t, initial_pos, scenario, gust_c=None, gate=None):
         force, moment = force + f, moment + m
     chute_rates, line_rates, tension = None, None, jnp.zeros(())
     if scenario.chute is not None:
-        f, m, chute_rates, tension, line_rates = chute_and_line_loads(state, rot, omega_c, t, scenario, gust_c)
+        frame = None if motion is None else (a_cg, q_dot)
+        f, m, chute_rates, tension, line_rates = chute_and_line_loads(state, rot, omega_c, t, scenario, gust_c,
+                                                                      frame)
         force, moment = force + f, moment + m
     if scenario.slosh is not None:
         accel, omega_dot, bob_rates = _with_slosh(state, scenario, rot, omega_c, force, moment)
@@ -259,11 +272,6 @@ def derivatives(state: State, t, initial_pos, scenario, gust_c=None, gate=None):
         vehicle_rates = BodyState(vs.velocity_mps, quat_derivative(vs.quaternion, vs.angular_velocity_radps),
                                   accel, omega_dot)
         return State(vehicle_rates, chute_rates, None, line_rates), tension
-    x, carrier = state.carrier, scenario.carrier
-    r_cg = vs.position_m - carrier_motion.cg_position(motion)
-    on_carrier = -(cross(r_cg, f_hold) + m_hold)           # the floor's reaction, about the carrier's CG
-    m_trim = carrier_motion.trim_moment(motion, carrier, v, initial_pos)
-    dx, a_cg, q_dot = carrier_motion.rates(x, -f_hold, on_carrier, motion, carrier, v, m_trim)
     accel = accel - carrier_motion.frame_acceleration(x, q_dot, a_cg, vs.position_m, vs.velocity_mps, motion)
     vehicle_rates = BodyState(vs.velocity_mps, _body_quat_rate(vs.quaternion, vs.angular_velocity_radps, rot,
                                                                frame_rate(state, scenario)), accel, omega_dot)
