@@ -5,10 +5,24 @@ and the median wall time of one 12 s flight after it, alternating the two wakes 
 repetition so that a busy machine slows both alike; then their ratio (acceptance: the
 fitted wake at most 1.5x the analytic).
 
+The pair is timed twice: in this process, free to use every core, and in a child process
+held to one core (its CPU affinity set before it starts). The two differ because of how
+XLA's CPU runtime runs a program: it executes a loop body's operations one after the other
+only while every buffer they touch is small (at most 512 bytes, a fixed threshold of the
+runtime, with no flag), and otherwise as a dependency graph whose independent operations it
+hands to other threads. The analytic flight touches only small buffers; the fitted one reads
+the spline's coefficient table (830 kB) inside the step, so its step becomes such a graph,
+and on two cores the hand-offs cost more than they save. On one core the hand-offs are
+nearly free and the spline's own cost is left (benchmarks/RESULTS.md).
+
     python -m benchmarks.bench_wake --reps 15 --out results/bench_wake.md
 """
 import argparse
 import dataclasses
+import json
+import os
+import subprocess
+import sys
 import time
 
 import jax
@@ -26,30 +40,54 @@ def _time(fn):
     return time.perf_counter() - t0
 
 
+def measure(reps, wake_path=None):
+    """{wake: (first call s, median flight s)} and the ratio of the medians."""
+    base = aj.default_scenario()
+    fitted = shipped_wake() if wake_path is None else load_fitted_wake(wake_path)
+    cases = {"analytic": base,
+             "fitted CFD": dataclasses.replace(base, aero=dataclasses.replace(base.aero, wake=fitted))}
+    first = {name: _time(lambda s=s: aj.simulate(s).pitch_deg) for name, s in cases.items()}
+    runs = {name: [] for name in cases}
+    for _ in range(reps):
+        for name, s in cases.items():
+            runs[name].append(_time(lambda s=s: aj.simulate(s).pitch_deg))
+    med = {name: float(np.median(v)) for name, v in runs.items()}
+    return dict(first=first, median=med, ratio=med["fitted CFD"] / med["analytic"])
+
+
+def _one_core(reps, wake_path):
+    """`measure` in a child process held to the first core this process may use."""
+    core = min(os.sched_getaffinity(0))
+    cmd = [sys.executable, "-m", "benchmarks.bench_wake", "--reps", str(reps), "--json"]
+    if wake_path:
+        cmd += ["--wake", wake_path]
+    p = subprocess.run(cmd, preexec_fn=lambda: os.sched_setaffinity(0, {core}), capture_output=True, text=True,
+                       check=True)
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--reps", type=int, default=15)
     p.add_argument("--wake", default=None, help="fitted wake .npz (default: the shipped CFD fit)")
     p.add_argument("--out", default=None, help="Markdown table to write")
+    p.add_argument("--json", action="store_true", help="print this process's measurement as JSON only")
     args = p.parse_args(argv)
-    base = aj.default_scenario()
-    fitted = shipped_wake() if args.wake is None else load_fitted_wake(args.wake)
-    cases = {"analytic": base,
-             "fitted CFD": dataclasses.replace(base, aero=dataclasses.replace(base.aero, wake=fitted))}
-    first = {name: _time(lambda s=s: aj.simulate(s).pitch_deg) for name, s in cases.items()}
-    runs = {name: [] for name in cases}
-    for _ in range(args.reps):
-        for name, s in cases.items():
-            runs[name].append(_time(lambda s=s: aj.simulate(s).pitch_deg))
-    med = {name: float(np.median(v)) for name, v in runs.items()}
-    ratio = med["fitted CFD"] / med["analytic"]
-    rows = "".join(f"| {name} | {first[name]:.1f} | {1e3 * med[name]:.0f} |\n" for name in cases)
+    if args.json:
+        print(json.dumps(measure(args.reps, args.wake)))
+        return None
+    cores = len(os.sched_getaffinity(0))
+    results = {f"{cores} cores (this process)": measure(args.reps, args.wake),
+               "1 core (a child process held to it)": _one_core(args.reps, args.wake)}
+    rows = "".join(f"| {where} | {name} | {r['first'][name]:.1f} | {1e3 * r['median'][name]:.0f} | "
+                   f"{'**%.2fx**' % r['ratio'] if name != 'analytic' else ''} |\n"
+                   for where, r in results.items() for name in r["median"])
     text = (f"{machine_line()}. One default simulation (12 s of flight at 10 ms), median of {args.reps} "
-            "alternating runs after the first call.\n\n"
-            "| wake | first call (s) | one flight (ms) |\n|---|---:|---:|\n" + rows +
-            f"\nFitted / analytic: **{ratio:.2f}x** (limit 1.5x).\n")
+            "alternating runs after the first call; `python -m benchmarks.bench_wake`.\n\n"
+            "| cores | wake | first call (s) | one flight (ms) | fitted / analytic |\n|---|---|---:|---:|---:|\n"
+            + rows + "\nLimit: 1.5x. Why the two lines differ: the module's docstring.\n")
     emit(text, args.out)
-    return ratio
+    return {k: r["ratio"] for k, r in results.items()}
 
 
 if __name__ == "__main__":

@@ -6,12 +6,16 @@ within a time budget, keeping whatever finished if it is cut off.
 Steps, most important first (each a separate process, so that each program form compiles
 from a clean start and one step's failure cannot take the others with it):
 1. `mc1e6`: 1,000,000 default extractions, the unrolled stages, blocks of 524,288;
-2. `robust-*`: the 4,096-sample robust gradient with each way a step skips contact (the
-   default contact groups, one branch a step, no branch: `--contact-branches`), and with no
-   branch under XLA's command buffers; `mc131k-sum`: a block of 131,072 with the summed
-   vector form (`--vector-form sum`), against the stacked one of step 4;
+2. `robust-groups`, `robust-lanes`, `robust-reverse`: the 4,096-sample robust gradient in
+   its three forms (`benchmarks.suite.robust_program`: forward mode with two tangents beside
+   one primal, one tangent per lane of (sample, direction), reverse mode through checkpointed
+   segments), each row with the gradient, so that the forms can be compared;
 3. `probe`: the outside baseline script at 10,000 and 100,000 samples, in the same call;
-4. `profile`: time per step at blocks of 32,768 and 131,072, the HLO kernel table of the
+4. `robust-step`, `robust-none`, `robust-none-cmdbuf`: the forward form with the other ways a
+   step skips contact (one branch a step, no branch: `--contact-branches`), and with no
+   branch under XLA's command buffers; `mc131k-sum`: a block of 131,072 with the summed
+   vector form (`--vector-form sum`), against the stacked one of step 5;
+5. `profile`: time per step at blocks of 32,768 and 131,072, the HLO kernel table of the
    larger, and a kernel trace of the smaller.
 
 Each step's rows are appended to DIR/rows.jsonl as they are measured and DIR/table.md is
@@ -38,15 +42,18 @@ def steps(probe):
     out = [("mc1e6", {},
             ["-m", "benchmarks", "--sizes", "1000000", "--blocks", "524288", "--no-accuracy",
              "--no-gradients", "--skip", "single", "--reps", "1"], 150)]
-    for branches in ("groups", "step", "none"):
-        out.append((f"robust-{branches}", {}, ROBUST + ["--contact-branches", branches], 110))
-    out.append(("robust-none-cmdbuf", {"XLA_FLAGS": COMMAND_BUFFERS}, ROBUST + ["--contact-branches", "none"], 110))
-    out.append(("mc131k-sum", {}, ["-m", "benchmarks.gpu_profile", "--blocks", "131072", "--vector-form", "sum",
-                                   "--label", "sum"], 80))
+    out.append(("robust-groups", {}, ROBUST + ["--contact-branches", "groups"], 110))
+    for mode in ("lanes", "reverse"):
+        out.append((f"robust-{mode}", {}, ROBUST + ["--contact-branches", "groups", "--robust-mode", mode], 120))
     if probe:
         out.append(("probe", {}, ["-m", "benchmarks", "--sizes", "--no-accuracy", "--no-gradients",
                                   "--skip", "single", "flops", "--probe", probe,
                                   "--probe-sizes", "10000", "100000"], 90))
+    for branches in ("step", "none"):
+        out.append((f"robust-{branches}", {}, ROBUST + ["--contact-branches", branches], 110))
+    out.append(("robust-none-cmdbuf", {"XLA_FLAGS": COMMAND_BUFFERS}, ROBUST + ["--contact-branches", "none"], 110))
+    out.append(("mc131k-sum", {}, ["-m", "benchmarks.gpu_profile", "--blocks", "131072", "--vector-form", "sum",
+                                   "--label", "sum"], 80))
     out.append(("profile", {},
                 ["-m", "benchmarks.gpu_profile", "--blocks", "32768", "131072",
                  "--hlo", "131072", "--trace", "32768", "--label", "round"], 150))
@@ -59,7 +66,8 @@ def table(done):
     for name, status, wall, rows in done:
         measured = [r for r in rows if "what" in r] or [{}]
         for r in measured:
-            note = r.get("note") or r.get("error") or (f"{r['us_per_step']} us/step, {r.get('temp_bytes_per_sample')} "
+            grad = f"gradient {', '.join(f'{v:.6g}' for v in r['gradient'])}" if "gradient" in r else ""
+            note = r.get("note") or r.get("error") or grad or (f"{r['us_per_step']} us/step, {r.get('temp_bytes_per_sample')} "
                                                        f"temp B/sample" if "us_per_step" in r else "")
             lines.append(f"| {name} | {status} | {wall:.0f} | {r.get('what', '')} {r.get('block', '')} | "
                          f"{r.get('compile_s', r.get('compile_plus_first_s', ''))} | "

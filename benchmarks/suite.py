@@ -281,32 +281,65 @@ def bench_gradients(dtype, reps):
     return rows
 
 
-def robust_program(n, dtype):
-    """(jacfwd of the mean squared distance of the ignition pitch from 82.5 deg over n samples,
-    its argument): the robust gradient's program, uncompiled."""
+ROBUST_MODES = ("jacfwd", "lanes", "reverse")
+
+
+def robust_program(n, dtype, mode="jacfwd"):
+    """(the gradient of the mean squared distance of the ignition pitch from 82.5 deg over n
+    samples, its argument): the robust gradient's program, uncompiled, in one of three forms:
+    - "jacfwd": `jax.jacfwd`, the two tangents carried beside one primal per sample (the
+      primal batched over samples, the tangents over samples and directions);
+    - "lanes": one tangent per lane, 2 n lanes of (sample, direction), each with its own
+      primal: twice the arithmetic, one batch axis throughout, so no layout changes between
+      the primal's and the tangents' batching;
+    - "reverse": `jax.grad` of the mean, through checkpointed segments (`segments="sqrt"`).
+    All three are the same derivative."""
+    if mode not in ROBUST_MODES:
+        raise ValueError(f"mode = {mode!r}: expected one of {ROBUST_MODES}")
     base, disp = aj.default_scenario(), aj.default_dispersions()
     fields = (("carrier", "pitch_deg"), ("chute", "drag_area_m2"))
     dt = jnp.dtype(dtype)
     idx = jnp.arange(n, dtype=jnp.int32)
     keys = jax.vmap(lambda i: mc.sample_key(0, i))(idx)
     values = jax.vmap(lambda k: disp.sample(k, dt))(keys)
+    segments = "sqrt" if mode == "reverse" else None
+
+    def miss(x, vals, key):
+        sc = _set(disp.apply(base, vals), x, fields)
+        m = metrics_of_running(run_to_end(sc, jax.random.fold_in(key, mc.TURBULENCE_SALT), segments=segments,
+                                          axis_name="s", options=options()))
+        return (m.ignition_pitch_deg - 82.5) ** 2
 
     def objective(x):
-        def one(vals, key):
-            sc = _set(disp.apply(base, vals), x, fields)
-            m = metrics_of_running(run_to_end(sc, jax.random.fold_in(key, mc.TURBULENCE_SALT), axis_name="s",
-                                                  options=options()))
-            return (m.ignition_pitch_deg - 82.5) ** 2
-        return jnp.mean(jax.vmap(one, axis_name="s")(values, keys))
-    return jax.jacfwd(objective), _x0(base, fields, dt)
+        return jnp.mean(jax.vmap(lambda v, k: miss(x, v, k), axis_name="s")(values, keys))
+    x0 = _x0(base, fields, dt)
+    if mode == "jacfwd":
+        return jax.jacfwd(objective), x0
+    if mode == "reverse":
+        return jax.grad(objective), x0
+    k = len(fields)
+    lane_vals = jax.tree_util.tree_map(lambda a: jnp.concatenate([a] * k), values)
+    lane_keys = jnp.concatenate([keys] * k)
+    lane_dirs = jnp.repeat(jnp.eye(k, dtype=dt), n, axis=0)
+
+    def lanes(x):
+        def one(v, key, d):
+            return jax.jvp(lambda x_: miss(x_, v, key), (x,), (d,))[1]
+        per_lane = jax.vmap(one, axis_name="s")(lane_vals, lane_keys, lane_dirs)
+        return jnp.mean(per_lane.reshape(k, n), axis=1)
+    return lanes, x0
 
 
-def bench_robust(n, dtype, reps):
-    """jacfwd of the mean squared distance of the ignition pitch from 82.5 deg over n samples."""
-    jac, x = robust_program(n, dtype)
+def bench_robust(n, dtype, reps, mode="jacfwd"):
+    """The gradient of the mean squared distance of the ignition pitch from 82.5 deg over n
+    samples, in the form `mode` (`robust_program`); the gradient is kept in the row, so that
+    the forms can be compared."""
+    jac, x = robust_program(n, dtype, mode)
     c, comp = _compiled(jac, x)
-    return _log(dict(what=f"robust {n}", dtype=dtype, compile_s=round(comp, 2),
-                     run_s=round(_time(lambda: c(x), reps), 4), memory_mb=_memory_mb(c)))
+    g = np.asarray(c(x))
+    return _log(dict(what=f"robust {n} {mode}", dtype=dtype, compile_s=round(comp, 2),
+                     run_s=round(_time(lambda: c(x), reps), 4), memory_mb=_memory_mb(c),
+                     gradient=[float(v) for v in g]))
 
 
 # ------------------------------------------------------------------ FLOPs
@@ -415,6 +448,8 @@ def main(argv=None):
                     help="samples per vmap block (default: the Monte Carlo default for the device)")
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--robust", type=int, default=0, help="samples of the robust gradient (0: skip)")
+    ap.add_argument("--robust-mode", default="jacfwd", choices=ROBUST_MODES,
+                    help="the robust gradient's form (`robust_program`)")
     ap.add_argument("--no-gradients", action="store_true")
     ap.add_argument("--no-accuracy", action="store_true")
     ap.add_argument("--mjx", type=int, nargs="*", default=[], help="MJX batch sizes")
@@ -459,7 +494,7 @@ def main(argv=None):
         if not args.no_gradients:
             rows += bench_gradients(dtype, max(1, args.reps // 2))
         if args.robust:
-            rows.append(bench_robust(args.robust, dtype, 3))
+            rows.append(bench_robust(args.robust, dtype, 3, args.robust_mode))
     jax.config.update("jax_enable_x64", False)
     project_rate = args.project_rate
     for r in rows:
