@@ -56,13 +56,14 @@ def measure(reps, wake_path=None):
 
 
 def _one_core(reps, wake_path):
-    """`measure` in a child process held to the first core this process may use."""
+    """`measure` in a child process held to the first core this process may use: the child
+    sets its affinity before it imports JAX, so every thread it starts inherits it."""
     core = min(os.sched_getaffinity(0))
-    cmd = [sys.executable, "-m", "benchmarks.bench_wake", "--reps", str(reps), "--json"]
-    if wake_path:
-        cmd += ["--wake", wake_path]
-    p = subprocess.run(cmd, preexec_fn=lambda: os.sched_setaffinity(0, {core}), capture_output=True, text=True,
-                       check=True)
+    child_args = ["--reps", str(reps), "--json"] + (["--wake", wake_path] if wake_path else [])
+    code = (f"import os; os.sched_setaffinity(0, {{{core}}}); "
+            f"from benchmarks.bench_wake import main; main({child_args!r})")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                       cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 

@@ -15,7 +15,8 @@ from a clean start and one step's failure cannot take the others with it):
    step skips contact (one branch a step, no branch: `--contact-branches`), and with no
    branch under XLA's command buffers; `mc131k-sum`: a block of 131,072 with the summed
    vector form (`--vector-form sum`), against the stacked one of step 5;
-5. `profile`: time per step at blocks of 32,768 and 131,072, the HLO kernel table of the
+5. the forms of the fastest robust gradient (`forms`), picked out with `--only`;
+6. `profile`: time per step at blocks of 32,768 and 131,072, the HLO kernel table of the
    larger, and a kernel trace of the smaller.
 
 Each step's rows are appended to DIR/rows.jsonl as they are measured and DIR/table.md is
@@ -54,10 +55,24 @@ def steps(probe):
     out.append(("robust-none-cmdbuf", {"XLA_FLAGS": COMMAND_BUFFERS}, ROBUST + ["--contact-branches", "none"], 110))
     out.append(("mc131k-sum", {}, ["-m", "benchmarks.gpu_profile", "--blocks", "131072", "--vector-form", "sum",
                                    "--label", "sum"], 80))
+    out += forms()
     out.append(("profile", {},
                 ["-m", "benchmarks.gpu_profile", "--blocks", "32768", "131072",
                  "--hlo", "131072", "--trace", "32768", "--label", "round"], 150))
     return out
+
+
+def forms():
+    """Variants of the fastest robust form (one tangent per lane) and the primal alone at the
+    same batch (its floor), after the round's own steps; `--only` picks them out."""
+    lanes = ROBUST + ["--robust-mode", "lanes"]
+    return [("mc4096", {}, ["-m", "benchmarks", "--sizes", "4096", "--blocks", "4096", "--no-accuracy",
+                            "--no-gradients", "--skip", "single", "flops", "--reps", "3"], 90),
+            ("robust-lanes-unrolled", {}, lanes + ["--stages", "unrolled"], 150),
+            ("robust-lanes-unroll2", {}, lanes + ["--step-unroll", "2"], 120),
+            ("robust-lanes-sum", {}, lanes + ["--vector-form", "sum"], 110),
+            ("robust-lanes-none", {}, lanes + ["--contact-branches", "none"], 110),
+            ("robust-reverse-long", {}, ROBUST + ["--robust-mode", "reverse"], 330)]
 
 
 def table(done):
