@@ -263,7 +263,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     require_openfoam(("blockMesh", "simpleFoam"))
     if not args.skip_run:
-        cells = write_case(args.case, args.iterations, args.np, args.mesh_scale)
+        write_case(args.case, args.iterations, args.np, args.mesh_scale)
         run_tool(args.case, ["blockMesh"], "blockMesh")
         if args.np > 1:
             run_tool(args.case, ["decomposePar", "-force"], "decomposePar")
@@ -288,7 +288,6 @@ def main(argv=None):
     hist = residual_history(os.path.join(args.case, "log.simpleFoam"))
     n_it = len(hist.get("Ux", []))
     final = {k: v[-1] for k, v in hist.items()}
-    yplus_text = open(os.path.join(args.case, "log.simpleFoam")).read().rsplit("yPlus", 1)[-1]
     cpu_s = float(re.findall(r"ExecutionTime = ([0-9.]+) s", open(os.path.join(args.case, "log.simpleFoam")).read())[-1])
     n_cells = int(open(os.path.join(args.case, "constant/polyMesh/owner")).read().split("nCells:")[1].split()[0])
     print(f"reattachment x/H = {x_r:.3f}; measured {X_REATTACH_MEASURED} +- {X_REATTACH_UNCERTAINTY}; "

@@ -14,11 +14,9 @@ right by construction: this checks the inference (the solver, Laplace's approxim
 transforms), not the model.
 """
 import argparse
-import dataclasses
 import sys
 import time
 
-import jax
 import numpy as np
 
 import airlaunch_jax as aj

@@ -42,7 +42,7 @@ def mjx_run():
 
 
 def test_baseline_metrics_agree_within_tolerances(simulator, mjx_run):
-    (_, sim), (traj, mj) = simulator, mjx_run
+    (_, sim), (_, mj) = simulator, mjx_run
     assert bool(mj.finite) and bool(mj.ignition_found)
     bad = crosscheck.misfits(sim, mj)
     assert not bad, f"outside tolerance: {bad}\n{crosscheck.table(sim, mj)}"

@@ -408,7 +408,7 @@ def test_the_command_line_writes_the_report_from_the_table(tmp_path, capsys):
                  "--out", out, "--drivers", "0"]) == 0
     text = open(os.path.join(out, "summary.md")).read()
     table = load_result(out)
-    assert f"128 samples, seed 11" in text and f"({int(table.success.sum())} of 128;" in text
+    assert "128 samples, seed 11" in text and f"({int(table.success.sum())} of 128;" in text
     assert sorted(f for f in os.listdir(out) if f.endswith(".png")) == sorted(
         ["mc_histograms.png", "mc_pitch_vs_clearance.png", "mc_ignition_position.png", "mc_convergence.png"])
     assert main(["montecarlo", "-n", "8", "--out", str(tmp_path / "x"), "--coordinator", "127.0.0.1:1"]) == 2

@@ -45,7 +45,6 @@ def fmt_value(v, indent=0):
     if isinstance(v, tuple):
         return " ".join(fmt_value(c, indent) for c in v)
     if isinstance(v, list):
-        pad = " " * (indent + 4)
         inner = "\n".join(_list_item(c, indent + 4) for c in v)
         return "\n" + " " * indent + "(\n" + inner + "\n" + " " * indent + ")"
     raise TypeError(f"cannot write {type(v).__name__} as an OpenFOAM value")

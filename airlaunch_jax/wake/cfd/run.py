@@ -13,7 +13,6 @@ import time
 
 import numpy as np
 
-from . import foam
 from .case import (FreeStream, mesh_settings, validate_free_stream, write_flow_case, write_mesh_case,
                    check_pitch)
 from .dataset import FIELDS, grid_axes, sample_points, save_wake_dataset
