@@ -116,8 +116,16 @@ def test_energy_is_conserved_with_the_damping_off():
                 + 0.5 * m1 * jnp.sum(s.slosh[:, 3:] ** 2) + G0_MPS2 * (m_r * world_z(p_rcg) + m1 * jnp.sum(world_z(s.slosh[:, :3])))
                 + 0.5 * m1 * w_r ** 2 * jnp.sum(stretch ** 2))
     e = np.asarray(jax.vmap(energy)(states))
-    swing = np.asarray(jnp.linalg.norm(states.slosh[:, :, 3:] - states.slosh[0, :, 3:], axis=-1)).max()
-    assert swing > 0.1                                        # the liquid did move
+    def rod_in_body(s):                      # each rod's direction in the vehicle's own axes
+        from airlaunch_jax.physics.rotation import quat_to_matrix
+        rot = quat_to_matrix(s.vehicle.quaternion)
+        p_h, _ = S.hinge_points(sl, v, s.vehicle.position_m, rot, s.vehicle.velocity_mps,
+                                rot @ s.vehicle.angular_velocity_radps)
+        d = (s.slosh[:, :3] - p_h) @ rot
+        return d / jnp.linalg.norm(d, axis=1, keepdims=True)
+    rods = np.asarray(jax.vmap(rod_in_body)(states))
+    turn = np.degrees(np.arccos(np.clip(np.sum(rods * rods[:1], axis=-1), -1.0, 1.0))).max()
+    assert turn > 10.0           # the rods turned in the tank (178 deg here), not only fell with it
     kinetic = 0.5 * v.mass_kg * 3.0 ** 2
     assert np.abs(e - e[0]).max() < 1e-7 * kinetic, np.abs(e - e[0]).max() / kinetic
 
