@@ -22,22 +22,12 @@ from airlaunch_jax.sim.metrics import NAMES
 from airlaunch_jax.sim.options import Options
 from airlaunch_jax.sim.state import BodyState, State, initial_state
 from airlaunch_jax.sim.trajectory import _simulate_jit
+from _rk4 import rk4_run
 
 jax.config.update("jax_enable_x64", True)
 
 BASE = aj.default_scenario()
 MOVING = dataclasses.replace(BASE, carrier_motion=aj.CarrierMotion())
-
-
-def _rk4(f, x, dt, n):
-    def one(x, _):
-        k1 = f(x)
-        k2 = f(x + 0.5 * dt * k1)
-        k3 = f(x + 0.5 * dt * k2)
-        k4 = f(x + dt * k3)
-        x = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return x, x
-    return jax.lax.scan(one, x, None, length=n)[1]
 
 
 def _ringing(t, y, span_s):
@@ -80,7 +70,7 @@ def test_step_pitching_moment_rings_at_the_short_period_closed_form(gyration_m):
         weight_c = cm.to_world(cm.pitch(x, carrier)).T @ jnp.array([0.0, 0.0, -vehicle.mass_kg * G0_MPS2])
         return cm.rates(x, weight_c, moment, motion, carrier, vehicle, zero_trim)[0]
     dt = 0.002
-    xs = np.asarray(_rk4(jax.jit(f), jnp.zeros(cm.N_STATE), dt, 6000))
+    xs = np.asarray(rk4_run(lambda x, _t: f(x), dt, 6000)(jnp.zeros(cm.N_STATE)))
     t = dt * np.arange(1, 6001)
     alpha = xs[:, 2] - xs[:, 1]
     sigma, omega_d = _ringing(t, alpha, 8.0)

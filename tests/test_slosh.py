@@ -14,6 +14,7 @@ from airlaunch_jax.physics.atmosphere import G0_MPS2
 from airlaunch_jax.sim.integrate import integrate
 from airlaunch_jax.sim.metrics import NAMES
 from airlaunch_jax.sim.state import BodyState, State, initial_state
+from _rk4 import rk4_run
 
 jax.config.update("jax_enable_x64", True)
 
@@ -35,19 +36,10 @@ def test_the_pendulum_swings_at_the_cylinders_first_mode(fill, diameter):
     y0 = jnp.concatenate([bob0, jnp.zeros((1, 3))], axis=1)
     m1 = S.slosh_mass(sl)
 
-    def f(y):
+    def rate(y, _t):
         return jnp.concatenate([y[:, 3:], S.bob_forces(sl, y, hinge, jnp.zeros((1, 3))) / m1 + G[None, :]], axis=1)
     dt, n = 5e-4, 12000
-
-    def one(y, _):
-        k1 = f(y)
-        k2 = f(y + 0.5 * dt * k1)
-        k3 = f(y + 0.5 * dt * k2)
-        k4 = f(y + dt * k3)
-        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        return y, y[0, 0]
-    _, x = jax.lax.scan(one, y0, None, length=n)
-    x = np.asarray(x)
+    x = np.asarray(rk4_run(rate, dt, n)(y0))[:, 0, 0]
     t = dt * np.arange(1, n + 1)
     up = np.where((x[:-1] < 0) & (x[1:] >= 0))[0]
     cross = t[up] - dt * x[1:][up] / (x[1:][up] - x[:-1][up])
