@@ -11,8 +11,8 @@ arithmetic); if it does not, by their number (launch and synchronisation). `--hl
 the optimised HLO of that program and its kernel table (`benchmarks.hlo_stats`); `--trace B`
 runs one block under `jax.profiler` and writes the kernels that took the device's time, from
 the trace (the device's own timings). `--robust N` does the same for the N-sample robust
-gradient of `benchmarks.suite` (its time, its HLO kernel table and its trace): what bounds
-that program. Each row goes to DIR/rows.jsonl as it is measured.
+gradient of `benchmarks.suite` in the form `--robust-mode` (its time, its HLO kernel table
+and its trace): what bounds that program. Each row goes to DIR/rows.jsonl as it is measured.
 XLA_FLAGS in the environment apply, so variants of XLA's options run as separate processes.
 """
 import argparse
@@ -91,20 +91,21 @@ def _trace_table(c, args, tdir, steps):
         shutil.rmtree(tdir, ignore_errors=True)     # the table is what is kept
 
 
-def profile_robust(n, out, tag, steps):
-    """The robust gradient's program: its time, HLO kernel table and device trace."""
-    jac, x = suite.robust_program(n, "float32")
+def profile_robust(n, out, tag, steps, mode="jacfwd"):
+    """The robust gradient's program in the form `mode` (`suite.robust_program`): its time,
+    HLO kernel table and device trace."""
+    jac, x = suite.robust_program(n, "float32", mode)
     t0 = time.perf_counter()
     c = jax.jit(jac).lower(x).compile()
     comp = time.perf_counter() - t0
     run = time_block(c, (x,))
-    suite._log(dict(what="robust", samples=n, compile_s=round(comp, 2), run_s=round(run, 4),
+    suite._log(dict(what="robust", mode=mode, samples=n, compile_s=round(comp, 2), run_s=round(run, 4),
                     us_per_step=round(1e6 * run / steps, 1)))
     text = c.as_text()
     with open(os.path.join(out, f"hlo{tag}_robust{n}.md"), "w") as f:
         f.write(hlo_stats.report(text) + "\n")
     summary, rows = _trace_table(c, (x,), os.path.join(out, f"trace{tag}_robust{n}"), steps)
-    suite._log(dict(what="trace", program=f"robust {n}", **summary))
+    suite._log(dict(what="trace", program=f"robust {n} {mode}", **summary))
     with open(os.path.join(out, f"kernels{tag}_robust{n}.json"), "w") as f:
         json.dump(dict(summary=summary, kernels=rows), f, indent=1)
 
@@ -118,6 +119,8 @@ def main(argv=None):
     ap.add_argument("--label", default="", help="name of this variant (e.g. its XLA_FLAGS)")
     ap.add_argument("--robust", type=int, default=0,
                     help="samples of the robust gradient to time, tabulate and trace first (0: skip)")
+    ap.add_argument("--robust-mode", default="jacfwd", choices=suite.ROBUST_MODES,
+                    help="the robust gradient's form (`suite.robust_program`)")
     suite.add_options_args(ap)
     a = ap.parse_args(argv)
     suite.OPTIONS[0] = suite.options_from_args(a)
@@ -131,7 +134,7 @@ def main(argv=None):
     suite._log(dict(machine=dict(machine(), device=str(getattr(dev, "device_kind", dev.platform))),
                      label=a.label, forms=suite.program_forms()))
     if a.robust:
-        profile_robust(a.robust, a.out, tag, steps)
+        profile_robust(a.robust, a.out, tag, steps, a.robust_mode)
     for block in sorted(set(a.blocks + [b for b in (a.hlo, a.trace) if b])):
         try:
             c, args, comp = compiled_block(block)

@@ -63,15 +63,22 @@ def steps(probe):
 
 
 def forms():
-    """Variants of the fastest robust form (one tangent per lane) and the primal alone at the
-    same batch (its floor), after the round's own steps; `--only` picks them out."""
+    """Variants of the fastest robust form (one tangent per lane), the primal alone at the
+    same batch (its floor) and the lane form's trace, after the round's own steps; `--only`
+    picks them out. Stages written in line remove the stage loop's iterations (each a read of
+    its predicate by the host on a GPU), several steps an iteration the step loop's."""
     lanes = ROBUST + ["--robust-mode", "lanes"]
+    inline = lanes + ["--stages", "unrolled"]
     return [("mc4096", {}, ["-m", "benchmarks", "--sizes", "4096", "--blocks", "4096", "--no-accuracy",
                             "--no-gradients", "--skip", "single", "flops", "--reps", "3"], 90),
-            ("robust-lanes-unrolled", {}, lanes + ["--stages", "unrolled"], 150),
+            ("robust-lanes-unrolled", {}, inline, 150),
+            ("robust-lanes-unrolled-none", {}, inline + ["--contact-branches", "none"], 150),
+            ("robust-lanes-unrolled-unroll4", {}, inline + ["--step-unroll", "4"], 170),
             ("robust-lanes-unroll2", {}, lanes + ["--step-unroll", "2"], 120),
             ("robust-lanes-sum", {}, lanes + ["--vector-form", "sum"], 110),
             ("robust-lanes-none", {}, lanes + ["--contact-branches", "none"], 110),
+            ("profile-robust-lanes", {}, ["-m", "benchmarks.gpu_profile", "--blocks", "--robust", "4096",
+                                          "--robust-mode", "lanes", "--label", "lanes"], 120),
             ("robust-reverse-long", {}, ROBUST + ["--robust-mode", "reverse"], 330)]
 
 
