@@ -136,6 +136,7 @@ def test_bad_priors_are_refused_before_anything_is_traced(priors, words):
         calibrate(SHORT, PRIORS, [exp], start={"chute.drag_area_m2": 7.0}, progress=False)
 
 
+@pytest.mark.slow
 def test_importance_sampling_agrees_with_laplace_where_the_posterior_is_near_normal():
     # a weak statement on the CG's distance to the sill at the end of the roll-out (t = 3 s),
     # which the drag area moves nearly linearly: the posterior is near normal, and the two

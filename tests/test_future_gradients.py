@@ -62,6 +62,7 @@ def test_forward_mode_matches_central_differences(jacobian, central_differences)
     assert np.all(np.abs(jacobian[i]) > 1e-3), jacobian[i]
 
 
+@pytest.mark.slow
 def test_reverse_mode_matches_forward_mode(jacobian):
     i = KEEP.index("ignition_pitch_deg")
     g = jax.jit(jax.grad(lambda p: metric_vector(p)[i]))(P0)

@@ -2,8 +2,9 @@
 mutated input file is loaded or refused by name, never a traceback.
 
 The scenario fuzzer is `benchmarks.fuzz` (its module docstring says what it draws and counts);
-here a few hundred seeded draws, run together through the Monte Carlo's per-sample program
-(one compilation); `python -m benchmarks.fuzz --n 10000` is the full count (results/fuzz.md).
+here 160 seeded draws, run together through the Monte Carlo's per-sample program (one
+compilation), as a slow check (`python -m benchmarks.slow_checks`); `python -m benchmarks.fuzz
+--n 10000` is the full count (results/fuzz.md).
 """
 import os
 import re
@@ -20,6 +21,7 @@ from benchmarks import fuzz
 DATA = os.path.join(os.path.dirname(aj.__file__), "data")
 
 
+@pytest.mark.slow
 def test_fuzzed_scenarios_are_refused_by_name_or_fly_finite_and_flagged():
     c = fuzz.fuzz(160, seed=11, block=64, n_grad=8)
     assert c["defects"] == [], c["defects"][:5]

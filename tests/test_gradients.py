@@ -88,6 +88,7 @@ def test_forward_mode_matches_central_differences(jacobian, central_differences,
     assert abs(exact - fd) <= RTOL * scale + 1e-7, (name, exact, fd)
 
 
+@pytest.mark.slow
 def test_reverse_mode_matches_forward_mode(jacobian, central_differences):
     """jax.grad (reverse mode through the scan) gives the same row as jacfwd, and both the
     central differences."""

@@ -353,6 +353,7 @@ def test_known_answer_fraction_of_the_drag_area_interval(known):
     assert np.array_equal(known.success[clear], ((ca >= ca_90) & (ca <= ca_75))[clear])
 
 
+@pytest.mark.slow
 def test_drivers_gradient_matches_finite_differences(known, tmp_path):
     rows = failure_drivers(KNOWN_BASE, CA, known, n_grad=3, chunk_size=3)
     (row,) = rows

@@ -165,6 +165,7 @@ def _pitch(cg, eta):
     return metrics_of_running(run_to_end(s, jax.random.key(0), options=batch_options())).ignition_pitch_deg
 
 
+@pytest.mark.slow
 def test_held_back_known_answer_by_bisection(known):
     disp, epi, r = known
     eta, theta = r.draw_values()[ETA], r.draw_values()[CG]
