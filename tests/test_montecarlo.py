@@ -392,6 +392,29 @@ def test_drivers_gradient_matches_finite_differences(known, tmp_path):
     assert all(os.path.getsize(p) > 10_000 for p in paths[1:])
 
 
+def test_drivers_refuse_bad_counts_by_name_and_compute_no_padding(known, monkeypatch):
+    """n_grad and chunk_size are checked before anything is traced; a request for fewer
+    gradients than a chunk runs a chunk of that size (no padded samples). The gradient program
+    is replaced by one that records the batches it is given."""
+    for kw, value in (("n_grad", -1), ("n_grad", 2.5), ("chunk_size", 0), ("chunk_size", True)):
+        with pytest.raises(MonteCarloError, match=f"{kw} = {value!r}"):
+            failure_drivers(KNOWN_BASE, CA, known, **{kw: value})
+    from airlaunch_jax.montecarlo import drivers
+    seen = []
+
+    def fake(structure, paths, criteria, options):
+        def g_fn(idx, x, fixed, seed, scenario):
+            seen.append((idx.shape, x.shape))
+            return np.ones(x.shape)
+        return g_fn
+    monkeypatch.setattr(drivers, "_drivers_fn", fake)
+    (row,) = failure_drivers(KNOWN_BASE, CA, known, n_grad=3)
+    assert seen == [((3,), (3, 1))] and row["n_gradients"] == 3 and row["mean_gradient"] == 1.0
+    seen.clear()
+    failure_drivers(KNOWN_BASE, CA, known, n_grad=5, chunk_size=2)
+    assert seen == [((2,), (2, 1))] * 3          # the last chunk of one sample padded to two
+
+
 def test_the_margin_is_positive_exactly_where_the_thresholds_hold(known):
     margin = np.asarray(WINDOW_ONLY.margin(known.metrics))
     p = np.asarray(known.metrics.ignition_pitch_deg)

@@ -10,6 +10,7 @@ from ..model.dispersions import Dispersions, Fixed
 from ..sim.options import options_or_default
 from ..sim.programs import ProgramCache
 from .program import BATCH_AXIS, _float_dtype, run_sample, sample_key
+from .criteria import MonteCarloError
 from .result import MonteCarloResult
 from .store import _head
 
@@ -50,6 +51,9 @@ def failure_drivers(scenario, dispersions, result: MonteCarloResult, n_grad=128,
     samples (all of a smaller run; `load_head`). Rows sorted by the size of the pathwise
     effect; fixed inputs are left out. options: an `Options` for the gradient program (None:
     the default)."""
+    for name, value, least in (("n_grad", n_grad, 0), ("chunk_size", chunk_size, 1)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+            raise MonteCarloError(f"{name} = {value!r}: expected an integer >= {least}")
     result = _head(result)
     criteria = result.criteria
     paths = [p for p, d in dispersions.fields.items() if not isinstance(d, Fixed)]
@@ -58,6 +62,8 @@ def failure_drivers(scenario, dispersions, result: MonteCarloResult, n_grad=128,
     if not paths or n_grad == 0:
         return []
 
+    # a chunk no larger than the gradients asked for: a smaller request computes no padding
+    chunk_size = min(int(chunk_size), n_grad)
     g_fn = _drivers_fn(dispersions.structure, tuple(paths), criteria, options)
     fixed = {p: jnp.asarray(d.value, _float_dtype()) for p, d in dispersions.fields.items()
              if isinstance(d, Fixed)}
