@@ -110,7 +110,8 @@ def profile_robust(n, out, tag, steps, mode="jacfwd"):
         json.dump(dict(summary=summary, kernels=rows), f, indent=1)
 
 
-def main(argv=None):
+def parser():
+    """The command line of `python -m benchmarks.gpu_profile`."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--blocks", type=int, nargs="*", default=[32768, 131072])
@@ -122,7 +123,11 @@ def main(argv=None):
     ap.add_argument("--robust-mode", default="jacfwd", choices=suite.ROBUST_MODES,
                     help="the robust gradient's form (`suite.robust_program`)")
     suite.add_options_args(ap)
-    a = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None):
+    a = parser().parse_args(argv)
     suite.OPTIONS[0] = suite.options_from_args(a)
     os.makedirs(a.out, exist_ok=True)
     suite._ROWS_FILE[:] = [os.path.join(a.out, "rows.jsonl")]    # each row kept as it is measured

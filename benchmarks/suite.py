@@ -439,7 +439,8 @@ def table(info, rows):
     return "\n".join(lines) + "\n"
 
 
-def main(argv=None):
+def parser():
+    """The command line of `python -m benchmarks`."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=None, help="folder for results.json and table.md")
     ap.add_argument("--sizes", type=int, nargs="*", default=[1, 64, 1024])
@@ -461,7 +462,11 @@ def main(argv=None):
     ap.add_argument("--project-rate", type=float, default=None,
                     help="the project's simulated s/s at the MJX batch, from an earlier run (with --sizes none)")
     add_options_args(ap)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
     OPTIONS[0] = options_from_args(args)
     if args.out:
         os.makedirs(args.out, exist_ok=True)
