@@ -1,0 +1,64 @@
+"""`python -m benchmarks.durations`: its table sums the plugin's records by file and by process,
+longest file first, and reads back in that order; the stored record lists only test files that
+exist."""
+import json
+import os
+import re
+import subprocess
+import sys
+
+from benchmarks import durations, durations_plugin
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+RECORD = os.path.join(ROOT, "results", "test_durations.md")
+
+RECORDS = {"gw0": [{"test": "tests/test_b.py::x", "wall_s": 2.0, "compile_s": 1.5, "cache_misses": 1},
+                   {"test": "tests/test_b.py::y", "wall_s": 2.5, "trace_s": 0.5}],
+           "gw1": [{"test": "tests/test_a.py::z", "wall_s": 4.0, "cache_hits": 2}]}
+
+
+def test_the_table_sums_by_file_and_process_longest_file_first(tmp_path):
+    files = durations.by_file(RECORDS)
+    assert files["tests/test_b.py"]["wall_s"] == 4.5 and files["tests/test_b.py"]["tests"] == 2
+    assert files["tests/test_b.py"]["compile_s"] == 1.5 and files["tests/test_a.py"]["cache_hits"] == 2
+    text = durations.table(RECORDS, 9.0, 0, "3 passed", ["python", "-m", "pytest"])
+    assert "| `tests/test_b.py` | 4.5 | 2 | 0.5 | 0.0 | 1.5 | 0 | 1 |" in text, text
+    assert "| gw0 | 4 | 1 | 2 |" in text and "| gw1 | 4 | 1 | 1 |" in text, text
+    assert "XLA's compile 2 s (18 %)" in text, text          # 1.5 of 8.5 s, rounded
+    path = tmp_path / "t.md"
+    path.write_text(text)
+    assert durations.order(str(path)) == ("test_b.py", "test_a.py")
+    assert durations.order(str(tmp_path / "absent.md")) == ()
+
+
+def test_the_plugin_writes_one_line_a_test_with_its_compile_events(tmp_path):
+    folder = tmp_path / "records"
+    folder.mkdir()
+    (tmp_path / "test_one.py").write_text(
+        "import jax, jax.numpy as jnp\n"
+        "def test_compiles():\n"
+        "    assert float(jax.jit(lambda x: jnp.sin(x) * 2.0)(1.0)) > 0\n"
+        "def test_plain():\n"
+        "    assert 1 + 1 == 2\n")
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-c", os.devnull,
+                          "-p", "benchmarks.durations_plugin", f"--test-time-dir={folder}", "test_one.py"],
+                         cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr
+    rows = [json.loads(line) for line in (folder / "main.jsonl").read_text().splitlines()]
+    assert [r["test"] for r in rows] == ["test_one.py::test_compiles", "test_one.py::test_plain"]
+    assert rows[0]["compile_s"] > 0 and rows[0]["trace_s"] > 0, rows[0]
+    assert "compile_s" not in rows[1] and rows[1]["wall_s"] >= 0, rows[1]
+    assert set(durations_plugin._EVENTS.values()) >= {"trace_s", "lower_s", "compile_s"}
+
+
+def test_the_stored_record_lists_existing_files_once_each_longest_first():
+    names = durations.order(RECORD)
+    assert len(names) > 20, ("no stored record: run python -m benchmarks.durations", names)
+    assert len(set(names)) == len(names), names
+    missing = [n for n in names if not os.path.isfile(os.path.join(ROOT, "tests", n))]
+    assert not missing, ("listed in results/test_durations.md but gone: rerun python -m benchmarks.durations",
+                         missing)
+    with open(RECORD) as f:
+        seconds = [float(s) for s in re.findall(r"^\| `tests/test_\w+\.py` \| ([\d.]+) \|", f.read(), re.MULTILINE)]
+    assert len(seconds) == len(names) and seconds == sorted(seconds, reverse=True), seconds
