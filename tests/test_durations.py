@@ -40,7 +40,10 @@ def test_the_plugin_writes_one_line_a_test_with_its_compile_events(tmp_path):
         "    assert float(jax.jit(lambda x: jnp.sin(x) * 2.0)(1.0)) > 0\n"
         "def test_plain():\n"
         "    assert 1 + 1 == 2\n")
-    env = dict(os.environ, PYTHONPATH=ROOT)
+    # a plain pytest process: under the suite's own workers the environment names a worker
+    # (PYTEST_XDIST_WORKER), which the plugin would take for the child's
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
+    env["PYTHONPATH"] = ROOT
     out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-c", os.devnull,
                           "-p", "benchmarks.durations_plugin", f"--test-time-dir={folder}", "test_one.py"],
                          cwd=tmp_path, env=env, capture_output=True, text=True)
