@@ -25,7 +25,6 @@ from .slow_checks import commit
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FIELDS = ("wall_s", "trace_s", "lower_s", "compile_s", "cache_hits", "cache_misses")
-ROW = re.compile(r"^\| `tests/(test_\w+\.py)` \|", re.MULTILINE)
 
 
 def read_records(folder):
@@ -87,25 +86,17 @@ def table(records, wall_s, status, summary, cmd):
     return "\n".join(lines) + "\n"
 
 
-def order(record_path):
-    """The test files of a stored table, in its order (longest first); () without a table."""
-    try:
-        with open(record_path) as f:
-            return tuple(ROW.findall(f.read()))
-    except OSError:
-        return ()
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(ROOT, "results", "test_durations.md"))
     a, extra = ap.parse_known_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = ["python", "-m", "pytest", "-q", "-p", "benchmarks.durations_plugin", f"--test-time-dir={tmp}", *extra]
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join([ROOT] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
-        print("[durations]", " ".join(cmd[1:]), flush=True)
+        args = ["-m", "pytest", "-q", "-p", "benchmarks.durations_plugin", *extra]
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [ROOT, os.environ.get("PYTHONPATH")])))
+        print("[durations]", " ".join(args), flush=True)
         t0 = datetime.datetime.now()
-        proc = subprocess.Popen([sys.executable, *cmd[1:]], cwd=ROOT, env=env, stdout=subprocess.PIPE, text=True)
+        proc = subprocess.Popen([sys.executable, *args, f"--test-time-dir={tmp}"], cwd=ROOT, env=env,
+                                stdout=subprocess.PIPE, text=True)
         summary = ""
         for line in proc.stdout:                       # pytest's progress, shown as it comes
             sys.stdout.write(line)
@@ -116,7 +107,7 @@ def main(argv=None):
         wall = (datetime.datetime.now() - t0).total_seconds()
         records = read_records(tmp)
     with open(a.out, "w") as f:
-        f.write(table(records, wall, status, summary, [c for c in cmd if not c.startswith("--test-time-dir")]))
+        f.write(table(records, wall, status, summary, ["python", *args]))
     print(f"[durations] {sum(len(r) for r in records.values())} tests, exit status {status}, {wall:.0f} s: {a.out}",
           flush=True)
     return status

@@ -12,12 +12,20 @@ from benchmarks import durations, durations_plugin
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RECORD = os.path.join(ROOT, "results", "test_durations.md")
 
+ROW = re.compile(r"^\| `tests/(test_\w+\.py)` \| ([\d.]+) \|", re.MULTILINE)
+
+
+def rows(text):
+    """(file, seconds) of a table's rows by file, in its order."""
+    return [(name, float(s)) for name, s in ROW.findall(text)]
+
+
 RECORDS = {"gw0": [{"test": "tests/test_b.py::x", "wall_s": 2.0, "compile_s": 1.5, "cache_misses": 1},
                    {"test": "tests/test_b.py::y", "wall_s": 2.5, "trace_s": 0.5}],
            "gw1": [{"test": "tests/test_a.py::z", "wall_s": 4.0, "cache_hits": 2}]}
 
 
-def test_the_table_sums_by_file_and_process_longest_file_first(tmp_path):
+def test_the_table_sums_by_file_and_process_longest_file_first():
     files = durations.by_file(RECORDS)
     assert files["tests/test_b.py"]["wall_s"] == 4.5 and files["tests/test_b.py"]["tests"] == 2
     assert files["tests/test_b.py"]["compile_s"] == 1.5 and files["tests/test_a.py"]["cache_hits"] == 2
@@ -25,10 +33,7 @@ def test_the_table_sums_by_file_and_process_longest_file_first(tmp_path):
     assert "| `tests/test_b.py` | 4.5 | 2 | 0.5 | 0.0 | 1.5 | 0 | 1 |" in text, text
     assert "| gw0 | 4 | 1 | 2 |" in text and "| gw1 | 4 | 1 | 1 |" in text, text
     assert "XLA's compile 2 s (18 %)" in text, text          # 1.5 of 8.5 s, rounded
-    path = tmp_path / "t.md"
-    path.write_text(text)
-    assert durations.order(str(path)) == ("test_b.py", "test_a.py")
-    assert durations.order(str(tmp_path / "absent.md")) == ()
+    assert rows(text) == [("test_b.py", 4.5), ("test_a.py", 4.0)]
 
 
 def test_the_plugin_writes_one_line_a_test_with_its_compile_events(tmp_path):
@@ -56,12 +61,13 @@ def test_the_plugin_writes_one_line_a_test_with_its_compile_events(tmp_path):
 
 
 def test_the_stored_record_lists_existing_files_once_each_longest_first():
-    names = durations.order(RECORD)
+    with open(RECORD) as f:
+        stored = rows(f.read())
+    names = [name for name, _ in stored]
     assert len(names) > 20, ("no stored record: run python -m benchmarks.durations", names)
     assert len(set(names)) == len(names), names
     missing = [n for n in names if not os.path.isfile(os.path.join(ROOT, "tests", n))]
     assert not missing, ("listed in results/test_durations.md but gone: rerun python -m benchmarks.durations",
                          missing)
-    with open(RECORD) as f:
-        seconds = [float(s) for s in re.findall(r"^\| `tests/test_\w+\.py` \| ([\d.]+) \|", f.read(), re.MULTILINE)]
-    assert len(seconds) == len(names) and seconds == sorted(seconds, reverse=True), seconds
+    seconds = [t for _, t in stored]
+    assert seconds == sorted(seconds, reverse=True), seconds
