@@ -68,11 +68,21 @@ def forms():
     picks them out. Stages written in line remove the stage loop's iterations (each a read of
     its predicate by the host on a GPU), several steps an iteration the step loop's; the three
     together (no stage loop, no contact branch, summed vectors) leave XLA the fewest boundaries
-    between fusions."""
+    between fusions. The first four steps are the two changes that each paid on one H100 on
+    2026-12-24 (stages in line, summed vectors), together: timed, as the primal's floor, under
+    command buffers, and profiled."""
     lanes = ROBUST + ["--robust-mode", "lanes"]
     inline = lanes + ["--stages", "unrolled"]
-    return [("mc4096", {}, ["-m", "benchmarks", "--sizes", "4096", "--blocks", "4096", "--no-accuracy",
-                            "--no-gradients", "--skip", "single", "flops", "--reps", "3"], 90),
+    mc4096 = ["-m", "benchmarks", "--sizes", "4096", "--blocks", "4096", "--no-accuracy",
+              "--no-gradients", "--skip", "single", "flops", "--reps", "3"]
+    both = inline + ["--vector-form", "sum"]
+    return [("robust-lanes-unrolled-sum", {}, both, 150),
+            ("mc4096-sum", {}, mc4096 + ["--vector-form", "sum"], 90),
+            ("robust-lanes-unrolled-sum-cmdbuf", {"XLA_FLAGS": COMMAND_BUFFERS}, both, 150),
+            ("profile-robust-lanes-unrolled-sum", {},
+             ["-m", "benchmarks.gpu_profile", "--blocks", "--robust", "4096", "--robust-mode", "lanes",
+              "--stages", "unrolled", "--vector-form", "sum", "--label", "lanes-unrolled-sum"], 150),
+            ("mc4096", {}, mc4096, 90),
             ("robust-lanes-unrolled", {}, inline, 150),
             ("robust-lanes-unrolled-none", {}, inline + ["--contact-branches", "none"], 150),
             ("robust-lanes-unrolled-none-sum", {}, inline + ["--contact-branches", "none", "--vector-form", "sum"], 150),
