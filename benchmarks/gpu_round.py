@@ -69,19 +69,14 @@ def forms():
     its predicate by the host on a GPU), several steps an iteration the step loop's; the three
     together (no stage loop, no contact branch, summed vectors) leave XLA the fewest boundaries
     between fusions. The first four steps are the two changes that each paid on one H100 on
-    2026-12-24 (stages in line, summed vectors), together, then with the short sums added
-    entry by entry (`--small-sums add`, no reduction kernel for a dot product or a norm):
-    timed, as the primal's floor, under command buffers, and profiled."""
+    2026-12-24 (stages in line, summed vectors), together: timed, as the primal's floor, under
+    command buffers, and profiled."""
     lanes = ROBUST + ["--robust-mode", "lanes"]
     inline = lanes + ["--stages", "unrolled"]
     mc4096 = ["-m", "benchmarks", "--sizes", "4096", "--blocks", "4096", "--no-accuracy",
               "--no-gradients", "--skip", "single", "flops", "--reps", "3"]
     both = inline + ["--vector-form", "sum"]
-    adds = ["--small-sums", "add"]
     return [("robust-lanes-unrolled-sum", {}, both, 150),
-            ("robust-lanes-unrolled-sum-adds", {}, both + adds, 150),
-            ("mc4096-adds", {}, mc4096 + adds, 90),
-            ("robust-lanes-adds", {}, lanes + adds, 110),
             ("mc4096-sum", {}, mc4096 + ["--vector-form", "sum"], 90),
             ("robust-lanes-unrolled-sum-cmdbuf", {"XLA_FLAGS": COMMAND_BUFFERS}, both, 150),
             ("profile-robust-lanes-unrolled-sum", {},

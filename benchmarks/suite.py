@@ -73,7 +73,7 @@ def _log(row):
 
 
 # The program options of this run (`--stages`, `--contact-branches`, `--vector-form`,
-# `--step-unroll`, `--small-sums`): every program the suite builds takes them.
+# `--step-unroll`): every program the suite builds takes them.
 OPTIONS = [aj.Options()]
 
 
@@ -84,7 +84,7 @@ def options():
 def options_from_args(a):
     """An `Options` from the parsed `add_options_args` flags."""
     return aj.Options(stages=a.stages, contact_branches=a.contact_branches, vector_form=a.vector_form,
-                      step_unroll=a.step_unroll, small_sums=a.small_sums)
+                      step_unroll=a.step_unroll)
 
 
 def add_options_args(ap):
@@ -94,7 +94,6 @@ def add_options_args(ap):
     ap.add_argument("--contact-branches", choices=["groups", "step", "none"], default=d.contact_branches)
     ap.add_argument("--vector-form", choices=["stack", "sum"], default=d.vector_form)
     ap.add_argument("--step-unroll", type=int, default=d.step_unroll)
-    ap.add_argument("--small-sums", choices=["reduce", "add"], default=d.small_sums)
 
 
 def program_forms():

@@ -186,14 +186,12 @@ def _flight(scenario, options=None):
 
 @pytest.mark.parametrize("options", [Options(stages="unrolled"), Options(contact_branches="step"),
                                      Options(contact_branches="none"), Options(vector_form="sum"),
-                                     Options(step_unroll=3), Options(small_sums="add"),
-                                     Options(stages="unrolled", vector_form="sum", small_sums="add")], ids=repr)
+                                     Options(step_unroll=3)], ids=repr)
 def test_every_program_option_gives_the_same_flight(short, options):
     """Against the defaults (the stage loop, a branch per contact group, stacked vectors, one
     step a loop iteration): the four RK4 stages in line; one contact branch a step, or none
     (every contact group at every step: the skipped parts are exactly zero); the small vectors
-    summed from one-hot constants (each vector exact); three steps in line; the short sums
-    added entry by entry, alone and with the other two fusion options. Float64: only the
+    summed from one-hot constants (each vector exact); three steps in line. Float64: only the
     order of the additions may differ."""
     _assert_same_flight(_flight(short, options), _flight(short))
 
@@ -204,7 +202,6 @@ def test_the_step_reads_its_options_not_a_global(short):
     lower = lambda o: jax.jit(lambda s: run_to_end(s, jax.random.key(0), options=o)).lower(short).as_text()
     ref = lower(None)
     assert lower(Options(vector_form="sum")) != ref and lower(Options(stages="unrolled")) != ref
-    assert lower(Options(small_sums="add")) != ref
     assert lower(Options()) == ref
 
 
@@ -223,29 +220,6 @@ def test_vector_assembly_equals_numpy_stack_and_cross(form):
         assert rotation.stack([jnp.float32(1.0), jnp.float32(2.0)], 0).dtype == jnp.float32
 
 
-def test_short_sums_added_equal_the_reduction_and_leave_long_ones_alone():
-    """`rotation.small_sum` in the "add" form: jnp.sum to rounding over a vector's axis (any
-    axis, keepdims, axis None of a vector), a reduction still for longer axes; no reduce in
-    the traced program of a short sum; "reduce" outside the form."""
-    from airlaunch_jax.physics import rotation
-    rng = np.random.default_rng(5)
-    x = jnp.asarray(rng.normal(size=(6, 3, 4)))
-    with rotation.sum_form("add"):
-        for axis, keep in ((-1, False), (1, True), (0, False)):
-            got, want = rotation.small_sum(x, axis, keepdims=keep), jnp.sum(x, axis=axis, keepdims=keep)
-            assert got.shape == want.shape, axis
-            np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-14, atol=1e-14)
-        v = x[0, :, 0]
-        np.testing.assert_allclose(float(rotation.small_sum(v, None)), float(jnp.sum(v)), rtol=1e-14)
-        short = str(jax.make_jaxpr(lambda a: rotation.small_sum(a, -1))(x))
-        long_ = str(jax.make_jaxpr(lambda a: rotation.small_sum(a, 0))(x))
-    assert "reduce_sum" not in short and "reduce_sum" in long_
-    assert "reduce_sum" in str(jax.make_jaxpr(lambda a: rotation.small_sum(a, -1))(x))
-    with pytest.raises(ValueError, match="sum form 'tree'"):
-        with rotation.sum_form("tree"):
-            pass
-
-
 def test_square_root_checkpointing_gives_the_same_flight(short):
     assert sqrt_segments(1200) == 30 and sqrt_segments(700) in (25, 28)
     a = jax.jit(lambda s: run_to_end(s, jax.random.key(0)))(short)
@@ -256,8 +230,7 @@ def test_square_root_checkpointing_gives_the_same_flight(short):
 
 
 @pytest.mark.parametrize("field, value", [("stages", "fast"), ("contact_branches", "all"),
-                                          ("vector_form", "concat"), ("step_unroll", 0), ("step_unroll", True),
-                                          ("small_sums", "tree")])
+                                          ("vector_form", "concat"), ("step_unroll", 0), ("step_unroll", True)])
 def test_bad_options_are_refused_by_name_with_their_value(field, value):
     with pytest.raises(OptionsError, match=rf"Options\.{field} = {value!r}: allowed"):
         Options(**{field: value})

@@ -134,8 +134,8 @@ def _open_folder(out, manifest, resume):
             raise MonteCarloError(f"out = {out!r} already holds a Monte Carlo run (n = {old.get('n')}, "
                                   f"seed = {old.get('seed')}); pass resume to finish it, or choose "
                                   "an empty folder")
-        # a run stored before options (or one of them) were recorded was compiled with the defaults
-        stored = dict(batch_options().as_dict(), **old.get("options", {}))
+        # a run stored before options were recorded was compiled with the default options
+        stored = old["options"] if "options" in old else batch_options().as_dict()
         for name, value in manifest["options"].items():
             if stored.get(name) != value:
                 raise MonteCarloError(f"out = {out!r}: cannot resume, the run's options.{name} is "

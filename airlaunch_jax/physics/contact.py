@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 
 from .atmosphere import G0_MPS2
-from .rotation import cross, dot, small_sum, stack
+from .rotation import cross, dot, stack
 from .smooth import compact_window, onset, ramp, safe_norm, smooth_max, smooth_min, smoothstep, step
 from . import vehicle_body
 
@@ -244,7 +244,7 @@ def _skin_extreme(pos, rot, vehicle, normals):
     axis = rot[:, 0]
     centres = pos + x[:, None] * axis[None, :]
     perp = normals - dot(normals, axis)[:, None] * axis[None, :]
-    perp = perp / jnp.sqrt(small_sum(perp * perp, -1, keepdims=True) + 1e-9)
+    perp = perp / jnp.sqrt(jnp.sum(perp * perp, axis=-1, keepdims=True) + 1e-9)
     return centres[None, :, :] + r[None, :, None] * perp[:, None, :]
 
 
@@ -262,7 +262,7 @@ def skin_forces(pos, rot, vel, omega_c, vehicle, hold):
     under_ceiling = compact_window(x[0], hold.ceiling_aft_x_m, x_end, ws)
     beside_walls = compact_window(x[1:], 0.0, x_end, ws) * compact_window(z[1:], 0.0, hold.ceiling_height_m, ws)
     gate = jnp.concatenate([under_ceiling[None], beside_walls], axis=0).reshape(-1)
-    pen = (small_sum(pts * outward[:, None, :], -1) - offsets[:, None]).reshape(-1)
+    pen = (jnp.sum(pts * outward[:, None, :], axis=-1) - offsets[:, None]).reshape(-1)
     normals = jnp.broadcast_to(-outward[:, None, :], pts.shape).reshape(-1, 3)
     pts = pts.reshape(-1, 3)
     s = hold.contact_smoothing_m

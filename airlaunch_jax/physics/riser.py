@@ -7,7 +7,6 @@ stretch and the total are passed through smooth ramps of small width.
 """
 import jax.numpy as jnp
 
-from .rotation import small_sum
 from .smooth import safe_norm, sigmoid, soft_relu
 
 
@@ -36,5 +35,5 @@ def riser_force(p_nozzle, v_nozzle, p_conf, v_conf, chute):
     d = p_conf - p_nozzle
     length = safe_norm(d, eps=1e-9)
     u = d / length
-    t = tension(length - chute.riser_length_m, small_sum(u * (v_conf - v_nozzle), None), chute)
+    t = tension(length - chute.riser_length_m, jnp.sum(u * (v_conf - v_nozzle)), chute)
     return t * u, t

@@ -34,7 +34,6 @@ N = 1 has no interior node: it is the massless riser itself.
 import jax.numpy as jnp
 
 from .riser import line_tension
-from .rotation import small_sum
 from .smooth import safe_norm
 
 
@@ -81,7 +80,7 @@ def segment_tensions(points, velocities, chute):
     d = points[1:] - points[:-1]
     length = safe_norm(d, eps=1e-9)
     u = d / length[:, None]
-    rate = small_sum(u * (velocities[1:] - velocities[:-1]), -1)
+    rate = jnp.sum(u * (velocities[1:] - velocities[:-1]), axis=-1)
     l_s = segment_length(chute)
     width = 1e-3 * l_s
     k, c = segment_stiffness(chute), segment_damping(chute)
@@ -94,7 +93,7 @@ def line_drag(points, velocities, air, chute, rho):
     d = points[1:] - points[:-1]
     u = d / safe_norm(d, eps=1e-9)[:, None]
     w = 0.5 * (velocities[1:] + velocities[:-1]) - air
-    w_c = w - small_sum(w * u, -1)[:, None] * u
+    w_c = w - jnp.sum(w * u, axis=-1)[:, None] * u
     speed = safe_norm(w_c, eps=1e-6)
     return -0.5 * rho * chute.riser_drag_coefficient * chute.riser_width_m * segment_length(chute) * \
         speed[:, None] * w_c

@@ -3,7 +3,6 @@ the small-vector assembly (`stack`, `cross`) the equations of motion use."""
 import contextlib
 import contextvars
 
-import jax
 import jax.numpy as jnp
 
 # How a small vector is put together from its components (`Options.vector_form`): "stack"
@@ -28,45 +27,6 @@ def vector_form(form):
         yield
     finally:
         _FORM.reset(token)
-
-
-# How a sum over a short axis (at most SMALL entries: a vector's components) is taken
-# (`Options.small_sums`): "reduce" (jnp.sum, a reduction in XLA) or "add" (the entries added
-# in order: elementwise work that XLA fuses with its neighbours, where a GPU kernel ends at
-# every reduction). Set, like the vector form, only while the step traces the equations of
-# motion; outside it, "reduce". The two forms agree to rounding (tests hold a flight to 1e-9).
-_SUMS = contextvars.ContextVar("airlaunch_small_sums", default="reduce")
-SMALL = 4
-
-
-@contextlib.contextmanager
-def sum_form(form):
-    """Trace the enclosed code with short sums taken in `form` ("reduce" or "add")."""
-    if form not in ("reduce", "add"):
-        raise ValueError(f"sum form {form!r}: allowed 'reduce' or 'add'")
-    token = _SUMS.set(form)
-    try:
-        yield
-    finally:
-        _SUMS.reset(token)
-
-
-def small_sum(x, axis=-1, keepdims=False):
-    """jnp.sum(x, axis, keepdims) in the form `sum_form` set: over an axis of at most SMALL
-    entries in the "add" form, x[0] + x[1] + ... along it; otherwise jnp.sum. axis None sums
-    a vector (ndim 1) the same way."""
-    x = jnp.asarray(x)
-    if axis is None:
-        if x.ndim != 1:
-            return jnp.sum(x, keepdims=keepdims)
-        axis = 0
-    if _SUMS.get() == "reduce" or x.ndim == 0 or x.shape[axis] > SMALL:
-        return jnp.sum(x, axis=axis, keepdims=keepdims)
-    out = None
-    for i in range(x.shape[axis]):
-        part = jax.lax.index_in_dim(x, i, axis, keepdims=keepdims)
-        out = part if out is None else out + part
-    return out
 
 
 def stack(parts, axis=-1):
@@ -123,7 +83,7 @@ def quat_derivative(q, omega_body):
 
 
 def quat_normalize(q):
-    return q / jnp.sqrt(small_sum(q * q, None))
+    return q / jnp.sqrt(jnp.sum(q * q))
 
 
 def quat_from_axis_angle(axis, angle_rad):
@@ -147,9 +107,9 @@ def rotate(rot, v):
 
 def unrotate(rot, v):
     """rot.T @ v for v of shape (..., 3), elementwise (see `rotate`)."""
-    return stack([small_sum(v * rot[:, i], -1) for i in range(3)], -1)
+    return stack([jnp.sum(v * rot[:, i], axis=-1) for i in range(3)], -1)
 
 
 def dot(a, b):
     """Row-wise dot product over the last axis, elementwise."""
-    return small_sum(a * b, -1)
+    return jnp.sum(a * b, axis=-1)

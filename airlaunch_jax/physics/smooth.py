@@ -5,12 +5,10 @@ width parameter, so that gradients pass through contact, friction and phase chan
 """
 import jax.numpy as jnp
 
-from .rotation import small_sum
-
 
 def safe_norm(x, eps=1e-12, axis=-1):
     """Euclidean norm with a finite gradient at the origin."""
-    return jnp.sqrt(small_sum(x * x, axis) + eps)
+    return jnp.sqrt(jnp.sum(x * x, axis=axis) + eps)
 
 
 def soft_relu(x, width):

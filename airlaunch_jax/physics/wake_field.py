@@ -24,7 +24,6 @@ import jax
 import jax.numpy as jnp
 
 from . import frames
-from .rotation import small_sum
 
 
 def _leaf(doc):
@@ -199,7 +198,7 @@ def air_velocity(wake: FittedWake, points, carrier, extra_c):
     branch costing what the skipped spline does."""
     speed = carrier.speed_mps
     f = spline_field(wake, points, carrier.pitch_deg)
-    ratio = jnp.sqrt(small_sum(f * f, -1) + 1e-12)
+    ratio = jnp.sqrt(jnp.sum(f * f, axis=-1) + 1e-12)
     inside = speed * f + ratio[:, None] * extra_c
     outside = frames.free_stream(carrier)[None, :] + extra_c
     w = blend_weight(wake, points)[:, None]

@@ -133,7 +133,7 @@ def step(state, t, dt, initial_pos, scenario, gusts=None, axis_name=None, contac
         return incr, tension
     # a step clear of the hold traces no contact at all; inside, each group has its own branch
     # (contact_branches "groups"), or all groups run ("step"), or nothing branches ("none")
-    with rotation.vector_form(opts.vector_form), rotation.sum_form(opts.small_sums):
+    with rotation.vector_form(opts.vector_form):
         if all(isinstance(g, bool) for g in gate):
             incr, tension = stages(gate)
         elif opts.contact_branches == "none":

@@ -15,7 +15,6 @@ import jax
 STAGES = ("auto", "loop", "unrolled")
 CONTACT_BRANCHES = ("groups", "step", "none")
 VECTOR_FORMS = ("stack", "sum")
-SMALL_SUMS = ("reduce", "add")
 
 
 class OptionsError(ValueError):
@@ -41,22 +40,16 @@ class Options:
     vector_form: how the equations of motion assemble small vectors: "stack" (a concatenation
         in XLA) or "sum" (components times one-hot constants, added: elementwise work a GPU
         kernel can fuse across). On the CPU "sum" is 1.25x slower; on a GPU it is untimed.
-    small_sums: how the equations of motion sum over a vector's components (dot products,
-        norms, at most four entries): "reduce" (a reduction in XLA) or "add" (the entries
-        added in order: elementwise work a GPU kernel can fuse across, where a reduction ends
-        a kernel). On the CPU "add" costs about what "reduce" does; on a GPU, see
-        benchmarks/RESULTS.md.
     step_unroll: steps written in line per iteration of the step loop (`lax.scan(unroll=)`).
     """
     stages: str = "auto"
     contact_branches: str = "groups"
     vector_form: str = "stack"
     step_unroll: int = 1
-    small_sums: str = "reduce"
 
     def __post_init__(self):
         for name, allowed in (("stages", STAGES), ("contact_branches", CONTACT_BRANCHES),
-                              ("vector_form", VECTOR_FORMS), ("small_sums", SMALL_SUMS)):
+                              ("vector_form", VECTOR_FORMS)):
             value = getattr(self, name)
             if value not in allowed:
                 raise OptionsError(f"Options.{name} = {value!r}: allowed {', '.join(map(repr, allowed))}")
