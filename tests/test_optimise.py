@@ -151,6 +151,29 @@ def test_a_few_steps_lower_the_loss_and_keep_the_bounds():
     assert abs(float(opt.metrics.ignition_pitch_deg) - 82.5) < abs(before - 82.5)
 
 
+def test_each_line_search_starts_from_the_full_step_after_a_failed_one():
+    """The L-BFGS of `optimise`: a search that finds no decrease (every trial above the start)
+    leaves the next search starting from the full step, 1, not from 1.5x its last, cut trial
+    (0.8^12 x 1.5 = 0.10, optax's default). The second search, on a function that accepts any
+    step, then takes the full step it starts from."""
+    import optax
+    from airlaunch_jax.design.optimise import lbfgs_transform
+    opt = lbfgs_transform()
+    u = jnp.array([1.0, -2.0])
+    g = 2.0 * u
+    state = opt.init(u)
+    _, state = opt.update(g, state, u, value=jnp.sum(u * u), grad=g, value_fn=lambda v: 1e9 + 0.0 * jnp.sum(v))
+    failed = float(optax.tree_utils.tree_get(state, "learning_rate"))
+    assert failed == pytest.approx(0.8 ** 12, rel=1e-6)
+    _, state = opt.update(g, state, u, value=jnp.sum(u * u), grad=g, value_fn=lambda v: -1e9 + 0.0 * jnp.sum(v))
+    assert float(optax.tree_utils.tree_get(state, "learning_rate")) == 1.0
+    default = optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=12))
+    state = default.init(u)
+    _, state = default.update(g, state, u, value=jnp.sum(u * u), grad=g, value_fn=lambda v: 1e9 + 0.0 * jnp.sum(v))
+    _, state = default.update(g, state, u, value=jnp.sum(u * u), grad=g, value_fn=lambda v: -1e9 + 0.0 * jnp.sum(v))
+    assert float(optax.tree_utils.tree_get(state, "learning_rate")) == pytest.approx(1.5 * 0.8 ** 12, rel=1e-6)
+
+
 def test_projected_gradient_inside_and_at_the_bounds():
     from airlaunch_jax.design.optimise import projected_gradient_norm
     bounds = ((0.0, 10.0), (0.0, 10.0))

@@ -211,9 +211,7 @@ def _program(spec, what, scenario):
             return jax.jit(jax.value_and_grad(f, has_aux=True))
         # "lbfgs": optax's L-BFGS update with its line search
         import optax
-        # backtracking on values only: the zoom search would differentiate the value
-        # function in reverse mode inside its loop
-        opt = optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=12))
+        opt = lbfgs_transform()
 
         def lbfgs_update(g, state, u, val, data):
             updates, state = opt.update(g, state, u, value=val, grad=g,
@@ -357,6 +355,19 @@ def optimise(scenario, variables, objective=None, dispersions=None, n_samples=25
     m = _metrics(simulate(design))
     return Optimum(values=values, scenario=design, metrics=m, loss=best["loss"], converged=converged,
                    message=message, history=history, robust=dispersions is not None)
+
+
+def lbfgs_transform():
+    """optax's L-BFGS with the backtracking line search on values only (the zoom search would
+    differentiate the value function in reverse mode inside its loop), each search starting
+    from the full step, as quasi-Newton steps should (Nocedal and Wright, Numerical
+    Optimization, 2nd ed., 2006, section 3.5). optax's default starts from 1.5x the step last
+    accepted, so each failed search (12 cuts of 0.8) shrinks the next start to 0.1 of it; in the
+    ignition window's flat valley the steps collapsed to nothing by step 26 (benchmarks/RESULTS.md,
+    "The line search's first step")."""
+    import optax
+    return optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(
+        max_backtracking_steps=12, increase_factor=math.inf))
 
 
 MODES = ("auto", "forward", "lanes", "reverse")
