@@ -91,9 +91,9 @@ def _trace_table(c, args, tdir, steps):
         shutil.rmtree(tdir, ignore_errors=True)     # the table is what is kept
 
 
-def profile_robust(n, out, tag, steps, mode="jacfwd"):
+def profile_robust(n, out, tag, steps, mode="jacfwd", trace=True):
     """The robust gradient's program in the form `mode` (`suite.robust_program`): its time,
-    HLO kernel table and device trace."""
+    optimised HLO (gzipped text) and kernel table, and (`trace`) its device trace."""
     jac, x = suite.robust_program(n, "float32", mode)
     t0 = time.perf_counter()
     c = jax.jit(jac).lower(x).compile()
@@ -102,8 +102,12 @@ def profile_robust(n, out, tag, steps, mode="jacfwd"):
     suite._log(dict(what="robust", mode=mode, samples=n, compile_s=round(comp, 2), run_s=round(run, 4),
                     us_per_step=round(1e6 * run / steps, 1)))
     text = c.as_text()
+    with gzip.open(os.path.join(out, f"robust{tag}_{n}.hlo.txt.gz"), "wt") as f:
+        f.write(text)
     with open(os.path.join(out, f"hlo{tag}_robust{n}.md"), "w") as f:
         f.write(hlo_stats.report(text) + "\n")
+    if not trace:
+        return
     summary, rows = _trace_table(c, (x,), os.path.join(out, f"trace{tag}_robust{n}"), steps)
     suite._log(dict(what="trace", program=f"robust {n} {mode}", **summary))
     with open(os.path.join(out, f"kernels{tag}_robust{n}.json"), "w") as f:
@@ -122,6 +126,8 @@ def parser():
                     help="samples of the robust gradient to time, tabulate and trace first (0: skip)")
     ap.add_argument("--robust-mode", default="jacfwd", choices=suite.ROBUST_MODES,
                     help="the robust gradient's form (`suite.robust_program`)")
+    ap.add_argument("--no-robust-trace", action="store_true",
+                    help="skip the robust gradient's device trace (its parse can outlast a call)")
     suite.add_options_args(ap)
     return ap
 
@@ -139,7 +145,7 @@ def main(argv=None):
     suite._log(dict(machine=dict(machine(), device=str(getattr(dev, "device_kind", dev.platform))),
                      label=a.label, forms=suite.program_forms()))
     if a.robust:
-        profile_robust(a.robust, a.out, tag, steps, a.robust_mode)
+        profile_robust(a.robust, a.out, tag, steps, a.robust_mode, trace=not a.no_robust_trace)
     for block in sorted(set(a.blocks + [b for b in (a.hlo, a.trace) if b])):
         try:
             c, args, comp = compiled_block(block)
