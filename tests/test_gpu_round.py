@@ -4,9 +4,10 @@ import re
 
 import pytest
 
-from benchmarks import gpu_profile, gpu_round, suite
+from benchmarks import fused_step, gpu_profile, gpu_round, suite
 
-PARSERS = {"benchmarks": suite.parser, "benchmarks.gpu_profile": gpu_profile.parser}
+PARSERS = {"benchmarks": suite.parser, "benchmarks.gpu_profile": gpu_profile.parser,
+           "benchmarks.fused_step": fused_step.parser}
 
 
 def _all_steps():

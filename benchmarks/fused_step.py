@@ -1,0 +1,243 @@
+"""The free-flight RK4 step fused into one GPU kernel (Pallas, Triton backend), against the
+same steps as XLA compiles them: what a fused step can buy the robust gradient.
+
+    python -m benchmarks.fused_step --out DIR [--n 4096 8192] [--steps 1200] [--block 128]
+
+The robust gradient is bound by its kernels: about 150 a step off the floor, each a launch of
+2-4 us on a GPU (benchmarks/RESULTS.md). Here the whole loop of `--steps` steps runs inside one
+kernel, each program of the grid carrying `--block` flights in registers. The step is
+`sim.integrate.step` of the default scenario with the contact groups gated off (the vehicle
+clear of the hold: rigid body, parachute and riser, air loads) and the stages in line,
+evaluated element by element (`benchmarks.scalarise`), so that every array in the kernel is
+one of the block's; with `--tangent` each flight also carries a forward-mode tangent, as a lane
+of the robust gradient's lane form does. Not the whole flight: no contact, sill sub-steps,
+gusts or running metrics. It measures the route, not a product.
+
+For each batch size N: XLA's program (`jax.vmap` of the step in a `fori_loop`) and the fused
+kernel, each compiled, then run three times (the median kept), and the largest difference
+between their final states relative to each component's scale; one row each in DIR/rows.jsonl
+(`benchmarks.gpu_round` runs it as its first steps). On a machine without a GPU the
+command says so and stops. On the CPU, `eager_flight` runs the kernel's arithmetic op by op
+(Pallas' interpret mode compiles the kernel with XLA's CPU compiler, which runs out of memory
+on it), and tests/test_fused_step.py checks it against XLA's step and that the kernel lowers
+for Triton.
+"""
+import argparse
+import json
+import math
+import os
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import airlaunch_jax as aj
+from airlaunch_jax.physics.contact import Gate
+from airlaunch_jax.sim import integrate
+from airlaunch_jax.sim.trajectory import for_flight
+
+from .scalarise import scalarise
+
+T0_S = 6.0          # the clock of the first step: after exit, the vehicle clear of the hold
+
+
+def free_flight(scenario=None, dt=None):
+    """(step(state, t) -> state, initial state, dt): the free-flight step of `scenario` (default
+    scenario if None), the stages in line, the contact groups gated off, calm air."""
+    s = for_flight(scenario if scenario is not None else aj.default_scenario())
+    dt = float(s.sim.dt_s if dt is None else dt)
+    st = aj.initial_state(s)
+    ip = st.vehicle.position_m
+    opts = aj.Options(stages="unrolled")
+
+    def step(state, t):
+        z = jnp.zeros(3, dtype=state.vehicle.position_m.dtype)
+        return integrate.step(state, t, dt, ip, s, (z, z), contact_gate=Gate(False, False), options=opts)[0]
+    return step, st, dt
+
+
+def with_tangent(step):
+    """step((state, tangent), t) -> (state, tangent): the step and its forward-mode derivative
+    along the tangent (`jax.jvp`), as a lane of the robust gradient's lane form carries them."""
+    def pair_step(pair, t):
+        s, ds = pair
+        return jax.jvp(lambda x: step(x, t), (s,), (ds,))
+    return pair_step
+
+
+def batch_of_states(state, n, seed=0, spread=0.01):
+    """n states about `state`: every component scattered by `spread` of its own size (at least
+    `spread`), the quaternions renormalised."""
+    leaves, tree = jax.tree_util.tree_flatten(state)
+    rng = np.random.default_rng(seed)
+    out = []
+    for x in leaves:
+        x = np.asarray(x)
+        scale = spread * np.maximum(np.abs(x), 1.0)
+        y = x[None] + scale[None] * rng.standard_normal((n,) + x.shape)
+        if x.shape == (4,):
+            y = y / np.linalg.norm(y, axis=-1, keepdims=True)
+        out.append(y.astype(x.dtype))
+    return jax.tree_util.tree_unflatten(tree, out)
+
+
+def xla_flight(step, states, n_steps, dt, t0=T0_S):
+    """`n_steps` steps of every state in `states` (leaves batched first), as XLA compiles them."""
+    def body(i, s):
+        t = t0 + i.astype(jax.tree_util.tree_leaves(s)[0].dtype) * dt
+        return jax.vmap(lambda x: step(x, t))(s)
+    return jax.lax.fori_loop(0, n_steps, body, states)
+
+
+def _layout(state):
+    leaves, tree = jax.tree_util.tree_flatten(state)
+    shapes = [np.shape(x) for x in leaves]
+    return tree, shapes, sum(int(np.prod(s)) for s in shapes)
+
+
+def pack(states):
+    """Batched states -> (rows, N): one row per state component, padded to a power of two."""
+    leaves = jax.tree_util.tree_leaves(states)
+    n = leaves[0].shape[0]
+    rows = jnp.concatenate([x.reshape(n, -1) for x in leaves], axis=1).T
+    pad = 2 ** math.ceil(math.log2(rows.shape[0])) - rows.shape[0]
+    return jnp.concatenate([rows, jnp.zeros((pad, n), rows.dtype)], axis=0)
+
+
+def unpack(rows, template):
+    tree, shapes, _ = _layout(template)
+    out, r = [], 0
+    for shape in shapes:
+        k = int(np.prod(shape))
+        out.append(rows[r:r + k].T.reshape((-1,) + shape))
+        r += k
+    return jax.tree_util.tree_unflatten(tree, out)
+
+
+def scalarised_step(step, template, dtype):
+    """step_rows(t, rows) -> rows: `step` evaluated element by element (`scalarise`) on a tuple
+    of one batch-shaped array per state component (in `pack`'s order)."""
+    tree, shapes, _ = _layout(template)
+    leaves = [jnp.zeros(s, dtype) for s in shapes]
+    closed = jax.make_jaxpr(
+        lambda t, *ls: jax.tree_util.tree_leaves(step(jax.tree_util.tree_unflatten(tree, list(ls)), t)))(
+        jnp.zeros((), dtype), *leaves)
+
+    def step_rows(t, vals):
+        objs, r = [], 0
+        for shape in shapes:
+            a = np.empty(shape, dtype=object)
+            for j, idx in enumerate(np.ndindex(shape)):
+                a[idx] = vals[r + j]
+            objs.append(a)
+            r += int(np.prod(shape))
+        tt = np.empty((), dtype=object)
+        tt[()] = t
+        outs = scalarise(closed, tt, *objs)
+        shape = jnp.shape(vals[0])
+        return tuple(jnp.broadcast_to(jnp.asarray(el, dtype), shape) for o in outs for el in o.flat)
+    return step_rows
+
+
+def eager_flight(step, template, rows, n_steps, dt, t0=T0_S):
+    """The fused kernel's arithmetic on the CPU: `scalarised_step` applied op by op (no
+    compilation: XLA's CPU compiler runs out of memory on the straight-line step, about 19,000
+    operations) to the packed states `rows`, `n_steps` times."""
+    _, _, n_comp = _layout(template)
+    step_rows = scalarised_step(step, template, rows.dtype)
+    vals = tuple(rows[r] for r in range(n_comp))
+    for i in range(n_steps):
+        vals = step_rows(jnp.asarray(t0 + i * dt, rows.dtype), vals)
+    return jnp.concatenate([jnp.stack(vals), rows[n_comp:] * 0], axis=0)
+
+
+def fused_flight(step, template, rows, n_steps, dt, block=128, t0=T0_S, num_warps=4):
+    """`n_steps` steps of the packed states `rows` (`pack`) in one Pallas kernel (Triton): each
+    program takes `block` flights and runs the whole loop on them."""
+    from jax.experimental import pallas as pl
+    import jax.experimental.pallas.triton as plt
+    _, _, n_comp = _layout(template)
+    dtype = rows.dtype
+    step_rows = scalarised_step(step, template, dtype)
+
+    def kernel(x_ref, o_ref):
+        vals = tuple(x_ref[r, :] for r in range(n_comp))
+        vals = jax.lax.fori_loop(0, n_steps, lambda i, v: step_rows(t0 + i.astype(dtype) * dt, v), vals)
+        for r in range(n_comp):
+            o_ref[r, :] = vals[r]
+        for r in range(n_comp, rows.shape[0]):
+            o_ref[r, :] = jnp.zeros((block,), dtype)
+
+    spec = pl.BlockSpec((rows.shape[0], block), lambda i: (0, i))
+    return pl.pallas_call(kernel, out_shape=jax.ShapeDtypeStruct(rows.shape, dtype), grid=(rows.shape[1] // block,),
+                          in_specs=[spec], out_specs=spec,
+                          compiler_params=plt.CompilerParams(num_warps=num_warps, num_stages=1))(rows)
+
+
+def relative_difference(a, b, template):
+    """Largest |a - b| over the batch and components, each component over its scale
+    (max(|a|) over the batch, at least 1)."""
+    _, _, n_comp = _layout(template)
+    a, b = np.asarray(a[:n_comp]), np.asarray(b[:n_comp])
+    scale = np.maximum(np.max(np.abs(a), axis=1, keepdims=True), 1.0)
+    return float(np.max(np.abs(a - b) / scale))
+
+
+def _timed(fn, *args, reps=3):
+    t0 = time.perf_counter()
+    c = jax.jit(fn).lower(*args).compile()
+    comp = time.perf_counter() - t0
+    jax.block_until_ready(c(*args))
+    runs = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(c(*args))
+        runs.append(time.perf_counter() - t0)
+    return out, comp, float(np.median(runs))
+
+
+def parser():
+    """The command line of `python -m benchmarks.fused_step`."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--n", type=int, nargs="+", default=[4096, 8192])
+    ap.add_argument("--steps", type=int, default=1200)
+    ap.add_argument("--block", type=int, default=128)
+    ap.add_argument("--num-warps", type=int, default=4)
+    ap.add_argument("--tangent", action="store_true", help="carry a forward-mode tangent in each lane")
+    return ap
+
+
+def main(argv=None):
+    a = parser().parse_args(argv)
+    dev = jax.devices()[0]
+    if dev.platform != "gpu":
+        print(f"[fused_step] no GPU here ({dev.platform}): the kernel runs on a GPU only; "
+              "tests/test_fused_step.py checks its arithmetic on the CPU, op by op")
+        return 1
+    os.makedirs(a.out, exist_ok=True)
+    step, st, dt = free_flight()
+    if a.tangent:
+        step, st = with_tangent(step), (st, st)
+    for n in a.n:
+        states = jax.tree_util.tree_map(jnp.asarray, batch_of_states(st, n))
+        ref, xc, xr = _timed(lambda s: pack(xla_flight(step, s, a.steps, dt)), states)
+        packed = pack(states)
+        got, fc, fr = _timed(lambda r: fused_flight(step, st, r, a.steps, dt, a.block, num_warps=a.num_warps), packed)
+        row = dict(what="fused-step", device=str(dev.device_kind), n=n, steps=a.steps, block=a.block,
+                   num_warps=a.num_warps, tangent=a.tangent, compile_s=round(fc, 2), run_s=round(fr, 4),
+                   xla_compile_s=round(xc, 2), xla_run_s=round(xr, 4), xla_us_per_step=round(1e6 * xr / a.steps, 1),
+                   fused_compile_s=round(fc, 2), fused_run_s=round(fr, 4),
+                   fused_us_per_step=round(1e6 * fr / a.steps, 2), speedup=round(xr / fr, 1),
+                   max_relative_difference=relative_difference(ref, got, st))
+        row["note"] = (f"{n} flights: XLA {row['xla_run_s']} s ({row['xla_compile_s']} s compile), fused "
+                       f"{row['speedup']}x faster, states agree to {row['max_relative_difference']:.1e}")
+        print(json.dumps(row), flush=True)
+        with open(os.path.join(a.out, "rows.jsonl"), "a") as f:
+            f.write(json.dumps(row) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,90 @@
+"""The fused free-flight step (benchmarks/fused_step.py) on the CPU: its element-by-element
+evaluation (benchmarks/scalarise.py) against JAX itself, primitive by primitive and for the
+model's step with and without a tangent (float64), and its kernel lowered for Triton."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from benchmarks import fused_step as fs
+from benchmarks.scalarise import scalarise, to_objects
+
+
+def _scalarised(fn, *xs):
+    """fn evaluated element by element on batches `xs` (batch first), restacked."""
+    closed = jax.make_jaxpr(fn)(*(x[0] for x in xs))
+    outs = scalarise(closed, *(to_objects(x) for x in xs))
+    return [jnp.stack([jnp.broadcast_to(jnp.asarray(e), xs[0].shape[:1]) for e in o.flat], axis=-1)
+            .reshape(xs[0].shape[:1] + o.shape) for o in outs]
+
+
+def _tree_max_abs(a, b):
+    return max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(jax.tree_util.tree_leaves(a),
+                                                                jax.tree_util.tree_leaves(b)))
+
+
+def test_each_kind_of_primitive_matches_jax_in_float64():
+    rng = np.random.default_rng(0)
+    a = jnp.asarray(rng.standard_normal((5, 3)))
+    m = jnp.asarray(rng.standard_normal((5, 3, 3)))
+
+    def fn(v, mat):
+        w = mat @ v                                              # dot_general
+        s = jnp.sum(v * w) + jnp.max(v) - jnp.min(w)             # reductions
+        c = jnp.concatenate([v[:2], w[1:]])                      # slices, concatenation
+        st = jnp.stack([v, w, v * w])                            # stack of three
+        t = jnp.transpose(mat)[0] + jnp.reshape(st, (9,))[::3]   # transpose, reshape, strides
+        b = jnp.broadcast_to(v[:, None], (3, 2)).sum(axis=1)     # broadcast_in_dim
+        sel = jnp.where(v > 0, jnp.sqrt(jnp.abs(w)), jnp.arctan2(v, w))
+        br = jax.lax.cond(s > 0, lambda: jnp.tanh(v), lambda: jnp.exp(-v))   # a traced branch
+        loop = jax.lax.fori_loop(0, 3, lambda i, x: x * 0.5 + jnp.sin(x), v)  # a short scan
+        return s, c, t, b, sel, br, loop, jnp.clip(w, -0.5, 0.5) ** 3
+
+    want = jax.vmap(fn)(a, m)
+    got = _scalarised(fn, a, m)
+    for g, w in zip(got, want):
+        assert g.shape == w.shape
+        np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-13, atol=1e-13)
+
+
+def test_a_primitive_it_does_not_take_is_named():
+    x = jnp.arange(6.0).reshape(2, 3)
+    with pytest.raises(NotImplementedError, match="'sort'"):
+        _scalarised(lambda v: jnp.sort(v), x)
+
+
+def test_the_scalarised_step_equals_xla_s_step_in_float64():
+    step, st, dt = fs.free_flight()
+    states = jax.tree_util.tree_map(jnp.asarray, fs.batch_of_states(st, 4))
+    want = fs.pack(fs.xla_flight(step, states, 2, dt))
+    rows = fs.pack(states)
+    got = fs.eager_flight(step, st, rows, 2, dt)
+    assert got.dtype == jnp.float64
+    moved = fs.relative_difference(want, rows, st)
+    assert moved > 1e-3                      # the two steps change the state
+    assert fs.relative_difference(want, got, st) < 1e-12
+    back = fs.unpack(got, st)
+    assert _tree_max_abs(back, fs.unpack(want, st)) < 1e-9
+
+
+def test_the_step_with_its_tangent_equals_xla_s_jvp_in_float64():
+    step, st, dt = fs.free_flight()
+    pair_step, template = fs.with_tangent(step), (st, st)
+    states = jax.tree_util.tree_map(jnp.asarray, fs.batch_of_states(template, 4, seed=3))
+    want = fs.pack(fs.xla_flight(pair_step, states, 1, dt))
+    got = fs.eager_flight(pair_step, template, fs.pack(states), 1, dt)
+    assert fs.relative_difference(want, got, template) < 1e-11
+
+
+def test_the_kernel_lowers_for_triton_and_the_command_stops_without_a_gpu(capsys):
+    step, st, dt = fs.free_flight()
+    # float64 here: the suite runs with x64 on, so the scenario's numbers are float64 (the
+    # benchmark runs the default float32 of a GPU process)
+    rows = fs.pack(jax.tree_util.tree_map(jnp.asarray, fs.batch_of_states(st, 256)))
+    assert rows.shape == (32, 256)           # 26 components padded to a power of two
+    text = jax.jit(lambda r: fs.fused_flight(step, st, r, 3, dt, 128)).trace(rows).lower(
+        lowering_platforms=("cuda",)).as_text()
+    assert text.count("__gpu$xla.gpu.triton") == 1    # the whole loop: one kernel
+    assert "grid_x = 2" in text                       # 256 flights in blocks of 128
+    assert fs.main(["--out", "unused"]) == 1
+    assert "no GPU here" in capsys.readouterr().out
