@@ -206,13 +206,15 @@ def parser():
     ap.add_argument("--block", type=int, default=128)
     ap.add_argument("--num-warps", type=int, default=4)
     ap.add_argument("--tangent", action="store_true", help="carry a forward-mode tangent in each lane")
+    ap.add_argument("--cpu", action="store_true",
+                    help="run without a GPU too (a dry run of the command: the kernel's row records why it failed)")
     return ap
 
 
 def main(argv=None):
     a = parser().parse_args(argv)
     dev = jax.devices()[0]
-    if dev.platform != "gpu":
+    if dev.platform != "gpu" and not a.cpu:
         print(f"[fused_step] no GPU here ({dev.platform}): the kernel runs on a GPU only; "
               "tests/test_fused_step.py checks its arithmetic on the CPU, op by op")
         return 1
@@ -224,15 +226,19 @@ def main(argv=None):
         states = jax.tree_util.tree_map(jnp.asarray, batch_of_states(st, n))
         ref, xc, xr = _timed(lambda s: pack(xla_flight(step, s, a.steps, dt)), states)
         packed = pack(states)
-        got, fc, fr = _timed(lambda r: fused_flight(step, st, r, a.steps, dt, a.block, num_warps=a.num_warps), packed)
         row = dict(what="fused-step", device=str(dev.device_kind), n=n, steps=a.steps, block=a.block,
-                   num_warps=a.num_warps, tangent=a.tangent, compile_s=round(fc, 2), run_s=round(fr, 4),
-                   xla_compile_s=round(xc, 2), xla_run_s=round(xr, 4), xla_us_per_step=round(1e6 * xr / a.steps, 1),
-                   fused_compile_s=round(fc, 2), fused_run_s=round(fr, 4),
-                   fused_us_per_step=round(1e6 * fr / a.steps, 2), speedup=round(xr / fr, 1),
-                   max_relative_difference=relative_difference(ref, got, st))
-        row["note"] = (f"{n} flights: XLA {row['xla_run_s']} s ({row['xla_compile_s']} s compile), fused "
-                       f"{row['speedup']}x faster, states agree to {row['max_relative_difference']:.1e}")
+                   num_warps=a.num_warps, tangent=a.tangent, xla_compile_s=round(xc, 2), xla_run_s=round(xr, 4),
+                   xla_us_per_step=round(1e6 * xr / a.steps, 1))
+        try:
+            got, fc, fr = _timed(lambda r: fused_flight(step, st, r, a.steps, dt, a.block, num_warps=a.num_warps),
+                                 packed)
+        except Exception as e:           # keep XLA's row and say why the kernel did not run
+            row["error"] = f"fused kernel: {type(e).__name__}: {str(e)[:400]}"
+        else:
+            row.update(compile_s=round(fc, 2), run_s=round(fr, 4), fused_us_per_step=round(1e6 * fr / a.steps, 2),
+                       speedup=round(xr / fr, 1), max_relative_difference=relative_difference(ref, got, st))
+            row["note"] = (f"{n} flights: XLA {row['xla_run_s']} s ({row['xla_compile_s']} s compile), fused "
+                           f"{row['speedup']}x faster, states agree to {row['max_relative_difference']:.1e}")
         print(json.dumps(row), flush=True)
         with open(os.path.join(a.out, "rows.jsonl"), "a") as f:
             f.write(json.dumps(row) + "\n")

@@ -88,3 +88,13 @@ def test_the_kernel_lowers_for_triton_and_the_command_stops_without_a_gpu(capsys
     assert "grid_x = 2" in text                       # 256 flights in blocks of 128
     assert fs.main(["--out", "unused"]) == 1
     assert "no GPU here" in capsys.readouterr().out
+
+
+def test_the_command_s_dry_run_on_the_cpu_times_xla_and_records_the_kernel_s_failure(tmp_path):
+    import json
+    out = tmp_path / "round"
+    assert fs.main(["--out", str(out), "--n", "128", "--steps", "2", "--cpu"]) == 0
+    (row,) = [json.loads(line) for line in (out / "rows.jsonl").read_text().splitlines()]
+    assert row["what"] == "fused-step" and row["n"] == 128 and row["steps"] == 2
+    assert row["xla_run_s"] > 0 and row["xla_compile_s"] > 0
+    assert row["error"].startswith("fused kernel:")        # no Triton on a CPU
