@@ -57,6 +57,27 @@ def free_flight(scenario=None, dt=None):
     return step, st, dt
 
 
+def full_flight(scenario=None):
+    """(step((state, running), t) -> (state, running), template, dt): one step of the flight as
+    `sim.integrate.integrate` takes it, calm air: `advance` (the contact gates and the sill's
+    sub-steps, each member's own), then the observables and the running metrics. From t = 0,
+    the vehicle on the floor."""
+    from airlaunch_jax.sim.observe import observe
+    s = for_flight(scenario if scenario is not None else aj.default_scenario())
+    dt = float(s.sim.dt_s)
+    st = aj.initial_state(s)
+    ip = st.vehicle.position_m
+    opts = aj.Options(stages="unrolled")
+    run0 = integrate.start_running(observe(st, ip, s))
+
+    def step(carry, t):
+        state, run = carry
+        z = jnp.zeros(3, dtype=state.vehicle.position_m.dtype)
+        state = integrate.advance(state, t, dt, ip, s, (z, z), None, opts, s.sim.sill_substeps)
+        return state, integrate.update_running(run, observe(state, ip, s), t + dt, state)
+    return step, (st, run0), dt
+
+
 def with_tangent(step):
     """step((state, tangent), t) -> (state, tangent): the step and its forward-mode derivative
     along the tangent (`jax.jvp`), as a lane of the robust gradient's lane form carries them."""
@@ -67,13 +88,16 @@ def with_tangent(step):
 
 
 def batch_of_states(state, n, seed=0, spread=0.01):
-    """n states about `state`: every component scattered by `spread` of its own size (at least
-    `spread`), the quaternions renormalised."""
+    """n states about `state`: every floating component scattered by `spread` of its own size
+    (at least `spread`), the quaternions renormalised; flags and counters copied."""
     leaves, tree = jax.tree_util.tree_flatten(state)
     rng = np.random.default_rng(seed)
     out = []
     for x in leaves:
         x = np.asarray(x)
+        if not np.issubdtype(x.dtype, np.floating):       # flags and counters: the same in every member
+            out.append(np.broadcast_to(x, (n,) + x.shape).copy())
+            continue
         scale = spread * np.maximum(np.abs(x), 1.0)
         y = x[None] + scale[None] * rng.standard_normal((n,) + x.shape)
         if x.shape == (4,):
@@ -100,66 +124,84 @@ def pack(states):
     """Batched states -> (rows, N): one row per state component, padded to a power of two."""
     leaves = jax.tree_util.tree_leaves(states)
     n = leaves[0].shape[0]
-    rows = jnp.concatenate([x.reshape(n, -1) for x in leaves], axis=1).T
+    dtype = jnp.result_type(*[x for x in leaves if jnp.issubdtype(x.dtype, jnp.floating)])
+    rows = jnp.concatenate([x.reshape(n, -1).astype(dtype) for x in leaves], axis=1).T
     pad = 2 ** math.ceil(math.log2(rows.shape[0])) - rows.shape[0]
     return jnp.concatenate([rows, jnp.zeros((pad, n), rows.dtype)], axis=0)
 
 
 def unpack(rows, template):
+    """`pack` undone: booleans and integers back in their own dtypes."""
     tree, shapes, _ = _layout(template)
     out, r = [], 0
-    for shape in shapes:
+    for shape, kind in zip(shapes, _kinds(template, rows.dtype)):
         k = int(np.prod(shape))
-        out.append(rows[r:r + k].T.reshape((-1,) + shape))
+        x = rows[r:r + k].T.reshape((-1,) + shape)
+        out.append(x != 0 if kind == bool else x.astype(kind))
         r += k
     return jax.tree_util.tree_unflatten(tree, out)
 
 
-def scalarised_step(step, template, dtype):
+def _kinds(template, dtype):
+    """Each leaf's dtype in the kernel: booleans and integers keep theirs (carried in the
+    float rows as 0/1 and as exact small integers), floating leaves take `dtype`."""
+    out = []
+    for x in jax.tree_util.tree_leaves(template):
+        d = np.asarray(x).dtype
+        out.append(np.dtype(bool) if d == bool else np.dtype(np.int32) if np.issubdtype(d, np.integer)
+                   else np.dtype(dtype))
+    return out
+
+
+def scalarised_step(step, template, dtype, branches="select"):
     """step_rows(t, rows) -> rows: `step` evaluated element by element (`scalarise`) on a tuple
-    of one batch-shaped array per state component (in `pack`'s order)."""
+    of one batch-shaped array per state component (in `pack`'s order, all of `dtype`)."""
     tree, shapes, _ = _layout(template)
-    leaves = [jnp.zeros(s, dtype) for s in shapes]
+    kinds = _kinds(template, dtype)
+    leaves = [jnp.zeros(s, k) for s, k in zip(shapes, kinds)]
     closed = jax.make_jaxpr(
         lambda t, *ls: jax.tree_util.tree_leaves(step(jax.tree_util.tree_unflatten(tree, list(ls)), t)))(
         jnp.zeros((), dtype), *leaves)
 
+    def as_kind(v, kind):
+        return v != 0 if kind == bool else v.astype(kind) if kind != np.dtype(dtype) else v
+
     def step_rows(t, vals):
         objs, r = [], 0
-        for shape in shapes:
+        for shape, kind in zip(shapes, kinds):
             a = np.empty(shape, dtype=object)
             for j, idx in enumerate(np.ndindex(shape)):
-                a[idx] = vals[r + j]
+                a[idx] = as_kind(vals[r + j], kind)
             objs.append(a)
             r += int(np.prod(shape))
         tt = np.empty((), dtype=object)
         tt[()] = t
-        outs = scalarise(closed, tt, *objs)
+        outs = scalarise(closed, tt, *objs, branches=branches)
         shape = jnp.shape(vals[0])
-        return tuple(jnp.broadcast_to(jnp.asarray(el, dtype), shape) for o in outs for el in o.flat)
+        return tuple(jnp.broadcast_to(jnp.asarray(el).astype(dtype), shape) for o in outs for el in o.flat)
     return step_rows
 
 
-def eager_flight(step, template, rows, n_steps, dt, t0=T0_S):
+def eager_flight(step, template, rows, n_steps, dt, t0=T0_S, branches="select"):
     """The fused kernel's arithmetic on the CPU: `scalarised_step` applied op by op (no
     compilation: XLA's CPU compiler runs out of memory on the straight-line step, about 19,000
     operations) to the packed states `rows`, `n_steps` times."""
     _, _, n_comp = _layout(template)
-    step_rows = scalarised_step(step, template, rows.dtype)
+    step_rows = scalarised_step(step, template, rows.dtype, branches)
     vals = tuple(rows[r] for r in range(n_comp))
     for i in range(n_steps):
         vals = step_rows(jnp.asarray(t0 + i * dt, rows.dtype), vals)
     return jnp.concatenate([jnp.stack(vals), rows[n_comp:] * 0], axis=0)
 
 
-def fused_flight(step, template, rows, n_steps, dt, block=128, t0=T0_S, num_warps=4):
+def fused_flight(step, template, rows, n_steps, dt, block=128, t0=T0_S, num_warps=4, branches="any"):
     """`n_steps` steps of the packed states `rows` (`pack`) in one Pallas kernel (Triton): each
     program takes `block` flights and runs the whole loop on them."""
     from jax.experimental import pallas as pl
     import jax.experimental.pallas.triton as plt
     _, _, n_comp = _layout(template)
     dtype = rows.dtype
-    step_rows = scalarised_step(step, template, dtype)
+    step_rows = scalarised_step(step, template, dtype, branches)
 
     def kernel(x_ref, o_ref):
         vals = tuple(x_ref[r, :] for r in range(n_comp))
@@ -177,11 +219,14 @@ def fused_flight(step, template, rows, n_steps, dt, block=128, t0=T0_S, num_warp
 
 def relative_difference(a, b, template):
     """Largest |a - b| over the batch and components, each component over its scale
-    (max(|a|) over the batch, at least 1)."""
+    (max(|a|) over the batch, at least 1); NaN where both are NaN counts as equal, where one
+    is, as infinitely different."""
     _, _, n_comp = _layout(template)
     a, b = np.asarray(a[:n_comp]), np.asarray(b[:n_comp])
-    scale = np.maximum(np.max(np.abs(a), axis=1, keepdims=True), 1.0)
-    return float(np.max(np.abs(a - b) / scale))
+    both = np.isnan(a) & np.isnan(b)
+    scale = np.maximum(np.nanmax(np.where(both, 0.0, np.abs(a)), axis=1, keepdims=True), 1.0)
+    d = np.where(both, 0.0, np.abs(a - b) / scale)
+    return float(np.max(np.where(np.isnan(d), np.inf, d)))
 
 
 def _timed(fn, *args, reps=3):
@@ -206,31 +251,41 @@ def parser():
     ap.add_argument("--block", type=int, default=128)
     ap.add_argument("--num-warps", type=int, default=4)
     ap.add_argument("--tangent", action="store_true", help="carry a forward-mode tangent in each lane")
+    ap.add_argument("--full", action="store_true",
+                    help="the whole flight's step from t = 0 (contact, sill sub-steps, running metrics)")
     ap.add_argument("--cpu", action="store_true",
                     help="run without a GPU too (a dry run of the command: the kernel's row records why it failed)")
     return ap
 
 
 def main(argv=None):
-    a = parser().parse_args(argv)
+    ap = parser()
+    a = ap.parse_args(argv)
+    if a.full and a.tangent:
+        ap.error("--full with --tangent: the running metrics' flags have no tangent here (not built yet)")
     dev = jax.devices()[0]
     if dev.platform != "gpu" and not a.cpu:
         print(f"[fused_step] no GPU here ({dev.platform}): the kernel runs on a GPU only; "
               "tests/test_fused_step.py checks its arithmetic on the CPU, op by op")
         return 1
     os.makedirs(a.out, exist_ok=True)
-    step, st, dt = free_flight()
+    step, st, dt = full_flight() if a.full else free_flight()
+    t0 = 0.0 if a.full else T0_S
     if a.tangent:
         step, st = with_tangent(step), (st, st)
     for n in a.n:
-        states = jax.tree_util.tree_map(jnp.asarray, batch_of_states(st, n))
-        ref, xc, xr = _timed(lambda s: pack(xla_flight(step, s, a.steps, dt)), states)
+        if a.full:            # the vehicle's state scattered, its running metrics as they start
+            states = (batch_of_states(st[0], n), batch_of_states(st[1], n, spread=0.0))
+        else:
+            states = batch_of_states(st, n)
+        states = jax.tree_util.tree_map(jnp.asarray, states)
+        ref, xc, xr = _timed(lambda s: pack(xla_flight(step, s, a.steps, dt, t0)), states)
         packed = pack(states)
         row = dict(what="fused-step", device=str(dev.device_kind), n=n, steps=a.steps, block=a.block,
-                   num_warps=a.num_warps, tangent=a.tangent, xla_compile_s=round(xc, 2), xla_run_s=round(xr, 4),
+                   num_warps=a.num_warps, tangent=a.tangent, full=a.full, xla_compile_s=round(xc, 2), xla_run_s=round(xr, 4),
                    xla_us_per_step=round(1e6 * xr / a.steps, 1))
         try:
-            got, fc, fr = _timed(lambda r: fused_flight(step, st, r, a.steps, dt, a.block, num_warps=a.num_warps),
+            got, fc, fr = _timed(lambda r: fused_flight(step, st, r, a.steps, dt, a.block, t0, a.num_warps),
                                  packed)
         except Exception as e:           # keep XLA's row and say why the kernel did not run
             row["error"] = f"fused kernel: {type(e).__name__}: {str(e)[:400]}"

@@ -14,8 +14,8 @@ in the object arrays. Constants fold where every input is a constant.
 `lift(x)` makes the object array of a concrete array, `to_objects(x, n)` splits an array whose
 first axis is the batch into one. The primitives taken are those of the model's step
 (`sim.integrate.step` with the stages in line); any other raises NotImplementedError naming
-it. Data-dependent branches are evaluated on both sides and selected element by element, which
-is the same for the pure functions of the model.
+it. A branch whose index differs across the batch is evaluated on both sides and selected
+element by element, or (`branches="any"`) taken once for the whole batch.
 """
 import functools
 
@@ -58,6 +58,43 @@ def _elementwise(fn, np_fn=None):
                 out[idx] = fn(*vals)
         return out
     return apply
+
+
+_BRANCHES = ["select"]       # how a branch whose index differs across the batch is taken (`scalarise`)
+
+
+def _cond_any(e, index, ops, branches):
+    """A two-way branch taken once for the whole batch: the second branch if any member's index
+    is 1, else the first. Under a trace a `lax.cond` on that one predicate (in a Triton
+    kernel, one branch for the block); on concrete values, Python's `if`."""
+    pred = jnp.max(jnp.asarray(index).astype(jnp.int32)) > 0
+    batch = jnp.shape(index)
+
+    def run(b):
+        def f():
+            outs = _call(b, ops)
+            return tuple(jnp.broadcast_to(jnp.asarray(el).astype(v.aval.dtype), batch)
+                         for o, v in zip(outs, e.outvars) for el in o.flat)
+        return f
+    if isinstance(pred, jcore.Tracer):
+        flat = jax.lax.cond(pred, run(branches[1]), run(branches[0]))
+    else:
+        flat = run(branches[1] if bool(pred) else branches[0])()
+    out, k = [], 0
+    for v in e.outvars:
+        a = np.empty(v.aval.shape, dtype=object)
+        for idx in np.ndindex(a.shape):
+            a[idx] = flat[k]
+            k += 1
+        out.append(a)
+    return out
+
+
+def _scalar(v):
+    """A 0-d object array holding the element v (a batch array or a NumPy scalar)."""
+    out = np.empty((), dtype=object)
+    out[()] = v
+    return out
 
 
 def _unwrap(a):
@@ -192,7 +229,7 @@ def _eval(jaxpr, consts, args):
         if not e.primitive.multiple_results:
             outs = [outs]
         for v, o in zip(e.outvars, outs):
-            env[v] = np.asarray(o, dtype=object) if not isinstance(o, np.ndarray) else o
+            env[v] = o if isinstance(o, np.ndarray) and o.dtype == object else _scalar(o)
     return [read(v) for v in jaxpr.outvars]
 
 
@@ -257,13 +294,20 @@ def _apply(e, ins):
         return _call(p.get("call_jaxpr") or p["fun_jaxpr"], ins)
     if name == "cond":
         index, ops = ins[0], ins[1:]
-        outs = [_call(b, ops) for b in p["branches"]]
         if all(isinstance(i, np.generic) for i in index.flat):
-            return outs[int(_unwrap(index))]
+            return _call(p["branches"][int(_unwrap(index))], ops)
+        if _BRANCHES[0] == "any" and len(p["branches"]) == 2:
+            return _cond_any(e, _unwrap(index), ops, p["branches"])
+        outs = [_call(b, ops) for b in p["branches"]]
         return [_elementwise(_select, _np_select)(index, *alts) for alts in zip(*outs)]
     if name == "scan":
         return _scan(ins, p)
     raise NotImplementedError(f"scalarise: primitive {name!r} is not taken")
+
+
+def _row(x, i):
+    """x[i] as an object array (a 0-d one where x is 1-d)."""
+    return x[i] if x.ndim > 1 else _scalar(x[i])
 
 
 def _scan(ins, p):
@@ -279,13 +323,26 @@ def _scan(ins, p):
     order = range(p["length"] - 1, -1, -1) if p["reverse"] else range(p["length"])
     ys = {}
     for i in order:
-        outs = _call(p["jaxpr"], consts + carry + [x[i] for x in xs])
+        outs = _call(p["jaxpr"], consts + carry + [_row(x, i) for x in xs])
         carry, ys[i] = list(outs[:nk]), outs[nk:]
     stacked = [np.stack([ys[i][j] for i in range(p["length"])]) if p["length"] else None
                for j in range(len(p["jaxpr"].jaxpr.outvars) - nk)]
     return carry + stacked
 
 
-def scalarise(closed_jaxpr, *args):
-    """The outputs of `closed_jaxpr` on object-array inputs `args` (see the module's text)."""
-    return _call(closed_jaxpr, list(args))
+def scalarise(closed_jaxpr, *args, branches="select"):
+    """The outputs of `closed_jaxpr` on object-array inputs `args` (see the module's text).
+
+    branches: how a two-way `cond` whose index differs across the batch is taken. "select"
+    evaluates both sides and selects member by member (exact for any pure program). "any"
+    takes the second side for the whole batch if any member needs it, else the first, as the
+    model's contact gates and sill sub-steps do under `jax.vmap` with an axis name: exact only
+    where a member's result is the same under either side, which those branches are built to
+    be (`sim.integrate.step`, `advance`), and one branch per block in a Triton kernel."""
+    if branches not in ("select", "any"):
+        raise ValueError(f"branches = {branches!r}: expected 'select' or 'any'")
+    before, _BRANCHES[0] = _BRANCHES[0], branches
+    try:
+        return _call(closed_jaxpr, list(args))
+    finally:
+        _BRANCHES[0] = before

@@ -98,3 +98,30 @@ def test_the_command_s_dry_run_on_the_cpu_times_xla_and_records_the_kernel_s_fai
     assert row["what"] == "fused-step" and row["n"] == 128 and row["steps"] == 2
     assert row["xla_run_s"] > 0 and row["xla_compile_s"] > 0
     assert row["error"].startswith("fused kernel:")        # no Triton on a CPU
+
+
+@pytest.fixture(scope="module")
+def whole_flight():
+    """One step of the whole flight from t = 0 on the floor, 4 scattered members, by XLA."""
+    step, template, dt = fs.full_flight()
+    states = jax.tree_util.tree_map(jnp.asarray, (fs.batch_of_states(template[0], 4),
+                                                  fs.batch_of_states(template[1], 4, spread=0.0)))
+    return step, template, dt, fs.pack(states), fs.pack(fs.xla_flight(step, states, 1, dt, 0.0))
+
+
+@pytest.mark.parametrize("branches", ["any", "select"])
+def test_the_whole_flight_s_step_equals_xla_s_in_float64_with_either_branch_rule(whole_flight, branches):
+    # the contact groups' branches are taken; under "any" each once for the whole batch, as a
+    # Triton block would take it
+    step, template, dt, rows, want = whole_flight
+    got = fs.eager_flight(step, template, rows, 1, dt, 0.0, branches=branches)
+    assert fs.relative_difference(want, rows, template) > 1e-4
+    assert fs.relative_difference(want, got, template) < 1e-12
+    back = fs.unpack(got, template)
+    assert back[1].exited.dtype == jnp.bool_ and not bool(jnp.any(back[1].exited))
+
+
+def test_the_branch_rule_is_checked():
+    closed = jax.make_jaxpr(lambda x: x + 1.0)(1.0)
+    with pytest.raises(ValueError, match="branches = 'some'"):
+        scalarise(closed, to_objects(jnp.ones((2,))), branches="some")
