@@ -10,8 +10,10 @@ kernel, each program of the grid carrying `--block` flights in registers. The st
 clear of the hold: rigid body, parachute and riser, air loads) and the stages in line,
 evaluated element by element (`benchmarks.scalarise`), so that every array in the kernel is
 one of the block's; with `--tangent` each flight also carries a forward-mode tangent, as a lane
-of the robust gradient's lane form does. Not the whole flight: no contact, sill sub-steps,
-gusts or running metrics. It measures the route, not a product.
+of the robust gradient's lane form does. `--full` takes the whole flight's step instead
+(`full_flight`: contact gates, the sill's sub-steps and the running metrics, from t = 0; calm
+air, no tangent yet), its loops kept loops and each branch taken once a block
+(`scalarise(..., branches="any", loops=True)`). It measures the route, not a product.
 
 For each batch size N: XLA's program (`jax.vmap` of the step in a `fori_loop`) and the fused
 kernel, each compiled, then run three times (the median kept), and the largest difference
@@ -57,17 +59,19 @@ def free_flight(scenario=None, dt=None):
     return step, st, dt
 
 
-def full_flight(scenario=None):
+def full_flight(scenario=None, stages="loop"):
     """(step((state, running), t) -> (state, running), template, dt): one step of the flight as
     `sim.integrate.integrate` takes it, calm air: `advance` (the contact gates and the sill's
     sub-steps, each member's own), then the observables and the running metrics. From t = 0,
-    the vehicle on the floor."""
+    the vehicle on the floor. `stages`: the RK4 stages as a loop (in the kernel, one copy of
+    the equations of motion per contact branch) or in line."""
     from airlaunch_jax.sim.observe import observe
     s = for_flight(scenario if scenario is not None else aj.default_scenario())
     dt = float(s.sim.dt_s)
     st = aj.initial_state(s)
     ip = st.vehicle.position_m
     opts = aj.Options(stages="unrolled")
+    opts = aj.Options(stages=stages)
     run0 = integrate.start_running(observe(st, ip, s))
 
     def step(carry, t):
@@ -153,7 +157,7 @@ def _kinds(template, dtype):
     return out
 
 
-def scalarised_step(step, template, dtype, branches="select"):
+def scalarised_step(step, template, dtype, branches="select", loops=False):
     """step_rows(t, rows) -> rows: `step` evaluated element by element (`scalarise`) on a tuple
     of one batch-shaped array per state component (in `pack`'s order, all of `dtype`)."""
     tree, shapes, _ = _layout(template)
@@ -176,7 +180,7 @@ def scalarised_step(step, template, dtype, branches="select"):
             r += int(np.prod(shape))
         tt = np.empty((), dtype=object)
         tt[()] = t
-        outs = scalarise(closed, tt, *objs, branches=branches)
+        outs = scalarise(closed, tt, *objs, branches=branches, loops=loops)
         shape = jnp.shape(vals[0])
         return tuple(jnp.broadcast_to(jnp.asarray(el).astype(dtype), shape) for o in outs for el in o.flat)
     return step_rows
@@ -201,7 +205,7 @@ def fused_flight(step, template, rows, n_steps, dt, block=128, t0=T0_S, num_warp
     import jax.experimental.pallas.triton as plt
     _, _, n_comp = _layout(template)
     dtype = rows.dtype
-    step_rows = scalarised_step(step, template, dtype, branches)
+    step_rows = scalarised_step(step, template, dtype, branches, loops=True)
 
     def kernel(x_ref, o_ref):
         vals = tuple(x_ref[r, :] for r in range(n_comp))

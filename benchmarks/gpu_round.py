@@ -5,9 +5,10 @@ within a time budget, keeping whatever finished if it is cut off.
 
 Steps, most important first (each a separate process, so that each program form compiles
 from a clean start and one step's failure cannot take the others with it):
-0. `fused-step`, `fused-step-tangent`, `fused-step-block32`: the free-flight step fused into
-   one Triton kernel against XLA's (`benchmarks.fused_step`), without and with a tangent in
-   each lane, and in programs of 32 flights (one warp each: four times the programs);
+0. `fused-step`, `fused-full`, `fused-step-tangent`, `fused-step-block32`: the free-flight
+   step fused into one Triton kernel against XLA's (`benchmarks.fused_step`); the whole
+   flight's step (contact, sill sub-steps, running metrics); the free step with a tangent in
+   each lane; and in programs of 32 flights (one warp each: four times the programs);
 1. `mc1e6`: 1,000,000 default extractions, the unrolled stages, blocks of 524,288;
 2. `robust-groups`, `robust-lanes`, `robust-reverse`: the 4,096-sample robust gradient in
    its three forms (`benchmarks.suite.robust_program`: forward mode with two tangents beside
@@ -44,6 +45,7 @@ ROBUST = ["-m", "benchmarks", "--sizes", "--no-accuracy", "--no-gradients", "--r
 def steps(probe):
     """(name, extra environment, arguments after `python`, cap in seconds)."""
     out = [("fused-step", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "8192"], 200),
+           ("fused-full", {}, ["-m", "benchmarks.fused_step", "--full", "--n", "4096", "8192"], 240),
            ("fused-step-tangent", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "8192", "--tangent"], 200),
            ("fused-step-block32", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "--block", "32",
                                        "--num-warps", "1"], 150)]

@@ -61,6 +61,7 @@ def _elementwise(fn, np_fn=None):
 
 
 _BRANCHES = ["select"]       # how a branch whose index differs across the batch is taken (`scalarise`)
+_LOOPS = [False]             # whether a traced scan without per-iteration data stays a loop
 
 
 def _cond_any(e, index, ops, branches):
@@ -186,12 +187,21 @@ def _iota(dtype, shape, dimension, **_):
 
 
 def _dynamic_slice(x, *idx, slice_sizes):
-    starts = []
-    for i, s, n in zip(idx, slice_sizes, x.shape):
-        if not isinstance(i, np.generic):
-            raise NotImplementedError("dynamic_slice with a traced index")
-        starts.append(min(max(int(i), 0), n - s))        # XLA clamps the start into range
-    return x[tuple(slice(a, a + s) for a, s in zip(starts, slice_sizes))].copy()
+    if all(isinstance(i, np.generic) for i in idx):
+        starts = [min(max(int(i), 0), n - s) for i, s, n in zip(idx, slice_sizes, x.shape)]  # XLA clamps
+        return x[tuple(slice(a, a + s) for a, s in zip(starts, slice_sizes))].copy()
+    # a traced start (a loop's counter): each element chosen among the few it can be
+    if x.ndim != 1:
+        raise NotImplementedError("dynamic_slice with a traced index of a multi-dimensional array")
+    (i,), (size,), (n,) = idx, slice_sizes, x.shape
+    start = jnp.clip(i, 0, n - size)
+    out = np.empty((size,), dtype=object)
+    for j in range(size):
+        v = x[j]
+        for k in range(1, n - size + 1):
+            v = jnp.where(start == k, x[k + j], v)
+        out[j] = v
+    return out
 
 
 def _dot_general(a, b, dimension_numbers, **_):
@@ -310,8 +320,44 @@ def _row(x, i):
     return x[i] if x.ndim > 1 else _scalar(x[i])
 
 
+def _batch_shape(values):
+    """The batch's shape from the first traced element among `values` (object arrays), else None."""
+    for a in values:
+        for v in a.flat:
+            if isinstance(v, jcore.Tracer):
+                return jnp.shape(v)
+    return None
+
+
+def _scan_loop(ins, p, nc, nk, batch):
+    """A scan without inputs or outputs per iteration, kept a loop (`lax.fori_loop`) over its
+    carries, each element broadcast to the batch: one copy of the body in the program."""
+    consts, carry = ins[:nc], ins[nc:nc + nk]
+    avals = [v.aval for v in p["jaxpr"].jaxpr.invars[nc:nc + nk]]
+    shapes = [c.shape for c in carry]
+
+    def flat(arrays):
+        return tuple(jnp.broadcast_to(jnp.asarray(el).astype(av.dtype), batch)
+                     for a, av in zip(arrays, avals) for el in a.flat)
+
+    def rebuild(vals):
+        out, k = [], 0
+        for shape in shapes:
+            a = np.empty(shape, dtype=object)
+            for idx in np.ndindex(shape):
+                a[idx] = vals[k]
+                k += 1
+            out.append(a)
+        return out
+
+    def body(_, vals):
+        return flat(_call(p["jaxpr"], consts + rebuild(vals))[:nk])
+    return rebuild(jax.lax.fori_loop(0, p["length"], body, flat(carry)))
+
+
 def _scan(ins, p):
-    """A scan unrolled: its body evaluated `length` times (the model's scans are short)."""
+    """A scan unrolled, its body evaluated `length` times (the model's scans are short); under a
+    trace with `loops=True`, one without per-iteration inputs or outputs stays a loop."""
     if "num_carry" not in p:
         raise NotImplementedError(f"scalarise: scan with parameters {sorted(p)}")
     nk = p["num_carry"]
@@ -319,6 +365,10 @@ def _scan(ins, p):
     if len(p["jaxpr"].jaxpr.invars) != len(ins):
         raise NotImplementedError(f"scalarise: scan with {len(ins)} operands for a body of "
                                   f"{len(p['jaxpr'].jaxpr.invars)} inputs, parameters {sorted(p)}")
+    if _LOOPS[0] and len(ins) == nc + nk and len(p["jaxpr"].jaxpr.outvars) == nk and not p["reverse"]:
+        batch = _batch_shape(ins)
+        if batch is not None:
+            return _scan_loop(ins, p, nc, nk, batch)
     consts, carry, xs = ins[:nc], list(ins[nc:nc + nk]), ins[nc + nk:]
     order = range(p["length"] - 1, -1, -1) if p["reverse"] else range(p["length"])
     ys = {}
@@ -330,7 +380,7 @@ def _scan(ins, p):
     return carry + stacked
 
 
-def scalarise(closed_jaxpr, *args, branches="select"):
+def scalarise(closed_jaxpr, *args, branches="select", loops=False):
     """The outputs of `closed_jaxpr` on object-array inputs `args` (see the module's text).
 
     branches: how a two-way `cond` whose index differs across the batch is taken. "select"
@@ -338,11 +388,17 @@ def scalarise(closed_jaxpr, *args, branches="select"):
     takes the second side for the whole batch if any member needs it, else the first, as the
     model's contact gates and sill sub-steps do under `jax.vmap` with an axis name: exact only
     where a member's result is the same under either side, which those branches are built to
-    be (`sim.integrate.step`, `advance`), and one branch per block in a Triton kernel."""
+    be (`sim.integrate.step`, `advance`), and one branch per block in a Triton kernel.
+
+    loops: under a trace, a scan without per-iteration inputs or outputs (a `fori_loop`: the
+    sill's sub-steps, the stage loop) stays a loop, so the program holds its body once; on
+    concrete values loops are always unrolled (compiling the loop would take XLA's CPU
+    compiler, which cannot take the straight-line model)."""
     if branches not in ("select", "any"):
         raise ValueError(f"branches = {branches!r}: expected 'select' or 'any'")
-    before, _BRANCHES[0] = _BRANCHES[0], branches
+    before = _BRANCHES[0], _LOOPS[0]
+    _BRANCHES[0], _LOOPS[0] = branches, bool(loops)
     try:
         return _call(closed_jaxpr, list(args))
     finally:
-        _BRANCHES[0] = before
+        _BRANCHES[0], _LOOPS[0] = before

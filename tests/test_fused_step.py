@@ -121,6 +121,33 @@ def test_the_whole_flight_s_step_equals_xla_s_in_float64_with_either_branch_rule
     assert back[1].exited.dtype == jnp.bool_ and not bool(jnp.any(back[1].exited))
 
 
+def test_the_whole_flight_s_kernel_keeps_its_loops_and_lowers_for_triton():
+    import collections
+    step, template, dt = fs.full_flight()
+    rows = fs.pack(jax.tree_util.tree_map(jnp.asarray, (fs.batch_of_states(template[0], 256),
+                                                        fs.batch_of_states(template[1], 256, spread=0.0))))
+    n_comp = fs._layout(template)[2]
+    step_rows = fs.scalarised_step(step, template, rows.dtype, "any", loops=True)
+    jx = jax.make_jaxpr(lambda t, *v: step_rows(t, v))(jnp.zeros(()), *[rows[i] for i in range(n_comp)])
+    kinds = collections.Counter()
+
+    def count(j):
+        for e in j.eqns:
+            kinds[e.primitive.name] += 1
+            for p in e.params.values():
+                for q in (p if isinstance(p, (tuple, list)) else [p]):
+                    if hasattr(q, "jaxpr") and hasattr(q.jaxpr, "eqns"):
+                        count(q.jaxpr)
+    count(jx.jaxpr)
+    # the sill's sub-steps and the two stage loops (with and without contact) stay loops, and
+    # the branches are taken once a block
+    assert kinds["while"] + kinds["scan"] == 3 and kinds["cond"] >= 1
+    assert sum(kinds.values()) < 40_000
+    text = jax.jit(lambda r: fs.fused_flight(step, template, r, 2, dt, 128, 0.0)).trace(rows).lower(
+        lowering_platforms=("cuda",)).as_text()
+    assert text.count("__gpu$xla.gpu.triton") == 1
+
+
 def test_the_branch_rule_is_checked():
     closed = jax.make_jaxpr(lambda x: x + 1.0)(1.0)
     with pytest.raises(ValueError, match="branches = 'some'"):
