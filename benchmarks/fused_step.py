@@ -39,17 +39,22 @@ from airlaunch_jax.physics.contact import Gate
 from airlaunch_jax.sim import integrate
 from airlaunch_jax.sim.trajectory import for_flight
 
-from .scalarise import scalarise
+from .scalarise import rebuild, scalar, scalarise
 
 T0_S = 6.0          # the clock of the first step: after exit, the vehicle clear of the hold
+
+
+def _setup(scenario):
+    """(scenario as a flight sees it, its step, its initial state): the default if None."""
+    s = for_flight(scenario if scenario is not None else aj.default_scenario())
+    return s, float(s.sim.dt_s), aj.initial_state(s)
 
 
 def free_flight(scenario=None, dt=None):
     """(step(state, t) -> state, initial state, dt): the free-flight step of `scenario` (default
     scenario if None), the stages in line, the contact groups gated off, calm air."""
-    s = for_flight(scenario if scenario is not None else aj.default_scenario())
-    dt = float(s.sim.dt_s if dt is None else dt)
-    st = aj.initial_state(s)
+    s, dt_s, st = _setup(scenario)
+    dt = dt_s if dt is None else float(dt)
     ip = st.vehicle.position_m
     opts = aj.Options(stages="unrolled")
 
@@ -66,11 +71,8 @@ def full_flight(scenario=None, stages="loop"):
     the vehicle on the floor. `stages`: the RK4 stages as a loop (in the kernel, one copy of
     the equations of motion per contact branch) or in line."""
     from airlaunch_jax.sim.observe import observe
-    s = for_flight(scenario if scenario is not None else aj.default_scenario())
-    dt = float(s.sim.dt_s)
-    st = aj.initial_state(s)
+    s, dt, st = _setup(scenario)
     ip = st.vehicle.position_m
-    opts = aj.Options(stages="unrolled")
     opts = aj.Options(stages=stages)
     run0 = integrate.start_running(observe(st, ip, s))
 
@@ -170,17 +172,11 @@ def scalarised_step(step, template, dtype, branches="select", loops=False):
     def as_kind(v, kind):
         return v != 0 if kind == bool else v.astype(kind) if kind != np.dtype(dtype) else v
 
+    kind_of = [k for shape, k in zip(shapes, kinds) for _ in range(int(np.prod(shape)))]
+
     def step_rows(t, vals):
-        objs, r = [], 0
-        for shape, kind in zip(shapes, kinds):
-            a = np.empty(shape, dtype=object)
-            for j, idx in enumerate(np.ndindex(shape)):
-                a[idx] = as_kind(vals[r + j], kind)
-            objs.append(a)
-            r += int(np.prod(shape))
-        tt = np.empty((), dtype=object)
-        tt[()] = t
-        outs = scalarise(closed, tt, *objs, branches=branches, loops=loops)
+        objs = rebuild([as_kind(v, k) for v, k in zip(vals, kind_of)], shapes)
+        outs = scalarise(closed, scalar(t), *objs, branches=branches, loops=loops)
         shape = jnp.shape(vals[0])
         return tuple(jnp.broadcast_to(jnp.asarray(el).astype(dtype), shape) for o in outs for el in o.flat)
     return step_rows

@@ -71,27 +71,37 @@ def _cond_any(e, index, ops, branches):
     pred = jnp.max(jnp.asarray(index).astype(jnp.int32)) > 0
     batch = jnp.shape(index)
 
+    avals = [v.aval for v in e.outvars]
+
     def run(b):
-        def f():
-            outs = _call(b, ops)
-            return tuple(jnp.broadcast_to(jnp.asarray(el).astype(v.aval.dtype), batch)
-                         for o, v in zip(outs, e.outvars) for el in o.flat)
-        return f
+        return lambda: _flatten(_call(b, ops), avals, batch)
     if isinstance(pred, jcore.Tracer):
         flat = jax.lax.cond(pred, run(branches[1]), run(branches[0]))
     else:
         flat = run(branches[1] if bool(pred) else branches[0])()
+    return rebuild(flat, [av.shape for av in avals])
+
+
+def _flatten(arrays, avals, batch):
+    """Object arrays -> a tuple of batch-shaped arrays, element by element, each of its aval's
+    dtype (constants broadcast): the operands of a `lax.cond` or a loop's carry."""
+    return tuple(jnp.broadcast_to(jnp.asarray(el).astype(av.dtype), batch)
+                 for a, av in zip(arrays, avals) for el in a.flat)
+
+
+def rebuild(vals, shapes):
+    """`_flatten` undone: object arrays of `shapes` over the flat values."""
     out, k = [], 0
-    for v in e.outvars:
-        a = np.empty(v.aval.shape, dtype=object)
-        for idx in np.ndindex(a.shape):
-            a[idx] = flat[k]
+    for shape in shapes:
+        a = np.empty(shape, dtype=object)
+        for idx in np.ndindex(shape):
+            a[idx] = vals[k]
             k += 1
         out.append(a)
     return out
 
 
-def _scalar(v):
+def scalar(v):
     """A 0-d object array holding the element v (a batch array or a NumPy scalar)."""
     out = np.empty((), dtype=object)
     out[()] = v
@@ -103,7 +113,7 @@ def _unwrap(a):
     return a[()] if isinstance(a, np.ndarray) and a.dtype == object and a.ndim == 0 else a
 
 
-def _convert(x, new_dtype, **_):
+def _convert(x, new_dtype):
     if isinstance(x, (np.generic, float, int, bool)):
         return np.asarray(x).astype(new_dtype)[()]
     return x.astype(new_dtype)
@@ -131,10 +141,6 @@ _EW = {
     "floor": jnp.floor, "ceil": jnp.ceil, "is_finite": jnp.isfinite, "square": jnp.square,
     "logistic": jax.nn.sigmoid,
 }
-
-
-def _integer_pow(x, y):
-    return x ** y
 
 
 def _np_select(pred, *cases):
@@ -239,7 +245,7 @@ def _eval(jaxpr, consts, args):
         if not e.primitive.multiple_results:
             outs = [outs]
         for v, o in zip(e.outvars, outs):
-            env[v] = o if isinstance(o, np.ndarray) and o.dtype == object else _scalar(o)
+            env[v] = o if isinstance(o, np.ndarray) and o.dtype == object else scalar(o)
     return [read(v) for v in jaxpr.outvars]
 
 
@@ -252,7 +258,7 @@ def _apply(e, ins):
     if name in _EW:
         return _elementwise(_EW[name], _np_div if name == "div" else _NP.get(name))(*ins)
     if name == "integer_pow":
-        f = lambda x: _integer_pow(x, p["y"])
+        f = lambda x: x ** p["y"]
         return _elementwise(f, f)(*ins)
     if name == "convert_element_type":
         f = lambda x: _convert(x, p["new_dtype"])
@@ -317,7 +323,7 @@ def _apply(e, ins):
 
 def _row(x, i):
     """x[i] as an object array (a 0-d one where x is 1-d)."""
-    return x[i] if x.ndim > 1 else _scalar(x[i])
+    return x[i] if x.ndim > 1 else scalar(x[i])
 
 
 def _batch_shape(values):
@@ -336,23 +342,9 @@ def _scan_loop(ins, p, nc, nk, batch):
     avals = [v.aval for v in p["jaxpr"].jaxpr.invars[nc:nc + nk]]
     shapes = [c.shape for c in carry]
 
-    def flat(arrays):
-        return tuple(jnp.broadcast_to(jnp.asarray(el).astype(av.dtype), batch)
-                     for a, av in zip(arrays, avals) for el in a.flat)
-
-    def rebuild(vals):
-        out, k = [], 0
-        for shape in shapes:
-            a = np.empty(shape, dtype=object)
-            for idx in np.ndindex(shape):
-                a[idx] = vals[k]
-                k += 1
-            out.append(a)
-        return out
-
     def body(_, vals):
-        return flat(_call(p["jaxpr"], consts + rebuild(vals))[:nk])
-    return rebuild(jax.lax.fori_loop(0, p["length"], body, flat(carry)))
+        return _flatten(_call(p["jaxpr"], consts + rebuild(vals, shapes))[:nk], avals, batch)
+    return rebuild(jax.lax.fori_loop(0, p["length"], body, _flatten(carry, avals, batch)), shapes)
 
 
 def _scan(ins, p):
