@@ -304,10 +304,9 @@ def _apply(e, ins):
         return _reduce(ins[0], p["axes"], jnp.logical_or)
     if name == "dot_general":
         return _dot_general(ins[0], ins[1], p["dimension_numbers"])
-    if name in ("jit", "pjit", "closed_call", "core_call", "remat", "checkpoint"):
-        return _call(p["jaxpr"] if "jaxpr" in p else p["call_jaxpr"], ins)
-    if name in ("custom_jvp_call", "custom_vjp_call", "custom_vjp_call_jaxpr"):
-        return _call(p.get("call_jaxpr") or p["fun_jaxpr"], ins)
+    if name in ("jit", "pjit", "closed_call", "core_call", "eval_jaxpr", "remat", "checkpoint",
+                "custom_jvp_call", "custom_vjp_call", "custom_vjp_call_jaxpr"):
+        return _call(_body(e, ins), ins)
     if name == "cond":
         index, ops = ins[0], ins[1:]
         if all(isinstance(i, np.generic) for i in index.flat):
@@ -318,7 +317,26 @@ def _apply(e, ins):
         return [_elementwise(_select, _np_select)(index, *alts) for alts in zip(*outs)]
     if name == "scan":
         return _scan(ins, p)
+    body = _body(e, ins, strict=False)
+    if body is not None and len(body.jaxpr.outvars) == len(e.outvars):
+        return _call(body, ins)   # a call under another name (JAX renames them between versions)
     raise NotImplementedError(f"scalarise: primitive {name!r} is not taken")
+
+
+_BODY_KEYS = ("jaxpr", "call_jaxpr", "fun_jaxpr")
+
+
+def _body(e, ins, strict=True):
+    """The jaxpr a call-like equation evaluates: its parameter among `_BODY_KEYS` whose inputs
+    match the operands (JAX 0.10 has a `ClosedJaxpr`, 0.11 one `Jaxpr` with its constants)."""
+    for k in _BODY_KEYS:
+        b = e.params.get(k)
+        if b is not None and hasattr(b, "consts") and len(b.jaxpr.invars) == len(ins):
+            return b
+    if strict:
+        raise NotImplementedError(f"scalarise: call {e.primitive.name!r} with parameters "
+                                  f"{sorted(e.params)} and {len(ins)} operands")
+    return None
 
 
 def _row(x, i):
@@ -347,13 +365,22 @@ def _scan_loop(ins, p, nc, nk, batch):
     return rebuild(jax.lax.fori_loop(0, p["length"], body, _flatten(carry, avals, batch)), shapes)
 
 
+def _scan_counts(p):
+    """(constants, carries) among a scan's operands. JAX 0.10 names the counts (`num_consts`,
+    `num_carry`); 0.11 groups the operands in a flat tree `ft_in` of (constants, carries, xs)."""
+    if "num_carry" in p:
+        return p.get("num_consts", 0), p["num_carry"]
+    if "ft_in" in p:
+        groups = p["ft_in"].unpack()
+        if len(groups) == 3:
+            return len(tuple(groups[0])), len(tuple(groups[1]))
+    raise NotImplementedError(f"scalarise: scan with parameters {sorted(p)}")
+
+
 def _scan(ins, p):
     """A scan unrolled, its body evaluated `length` times (the model's scans are short); under a
     trace with `loops=True`, one without per-iteration inputs or outputs stays a loop."""
-    if "num_carry" not in p:
-        raise NotImplementedError(f"scalarise: scan with parameters {sorted(p)}")
-    nk = p["num_carry"]
-    nc = p.get("num_consts", 0)          # later JAX versions keep a scan's constants in its jaxpr
+    nc, nk = _scan_counts(p)
     if len(p["jaxpr"].jaxpr.invars) != len(ins):
         raise NotImplementedError(f"scalarise: scan with {len(ins)} operands for a body of "
                                   f"{len(p['jaxpr'].jaxpr.invars)} inputs, parameters {sorted(p)}")

@@ -47,6 +47,69 @@ def test_each_kind_of_primitive_matches_jax_in_float64():
         np.testing.assert_allclose(np.asarray(g), np.asarray(w), rtol=1e-13, atol=1e-13)
 
 
+class _FlatTriple:
+    """JAX 0.11's flat tree of a scan's operands, reduced to what the scalariser reads."""
+    def __init__(self, *groups):
+        self.groups = groups
+
+    def unpack(self):
+        return self.groups
+
+
+def _as_jax_011(closed):
+    """`closed` with each scan's counts written as JAX 0.11 writes them (`ft_in`, `ft_out`)."""
+    eqns = []
+    for e in closed.jaxpr.eqns:
+        if e.primitive.name == "scan":
+            p = dict(e.params)
+            nc, nk = p.pop("num_consts"), p.pop("num_carry")
+            nx = len(e.invars) - nc - nk
+            p["ft_in"] = _FlatTriple([None] * nc, [None] * nk, [None] * nx)
+            p["ft_out"] = _FlatTriple([None] * nk, [None] * (len(e.outvars) - nk))
+            e = e.replace(params=p)
+        eqns.append(e)
+    return closed.replace(jaxpr=closed.jaxpr.replace(eqns=eqns))
+
+
+def test_a_scan_with_jax_0_11_s_parameters_gives_the_same_values():
+    rng = np.random.default_rng(1)
+    v, xs = jnp.asarray(rng.standard_normal((4, 3))), jnp.asarray(rng.standard_normal((4, 5)))
+
+    def fn(v, xs):
+        c = jnp.cos(v)                                           # a constant of the scan body
+        carry, ys = jax.lax.scan(lambda k, x: (k * 0.9 + c * x, jnp.sum(k) * x), v, xs)
+        return carry, ys
+
+    closed = jax.make_jaxpr(fn)(v[0], xs[0])
+    assert any(e.primitive.name == "scan" and e.params["num_consts"] > 0 for e in closed.jaxpr.eqns)
+    want = scalarise(closed, to_objects(v), to_objects(xs))
+    got = scalarise(_as_jax_011(closed), to_objects(v), to_objects(xs))
+    for g, w in zip(got, want):
+        assert g.shape == w.shape
+        for a, b in zip(g.flat, w.flat):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    broken = _as_jax_011(closed)
+    e = next(e for e in broken.jaxpr.eqns if e.primitive.name == "scan")
+    p = {k: val for k, val in e.params.items() if k != "ft_in"}
+    eqns = [x.replace(params=p) if x is e else x for x in broken.jaxpr.eqns]
+    with pytest.raises(NotImplementedError, match="scan with parameters"):
+        scalarise(broken.replace(jaxpr=broken.jaxpr.replace(eqns=eqns)), to_objects(v), to_objects(xs))
+
+
+def test_a_call_under_a_name_it_does_not_list_is_evaluated_as_its_body():
+    x = jnp.asarray(np.random.default_rng(2).standard_normal((3, 2)))
+    closed = jax.make_jaxpr(jax.jit(lambda v: jnp.sin(v) * 2.0))(x[0])
+    (e,) = closed.jaxpr.eqns
+    assert e.primitive.name == "jit"
+    from jax.extend.core import Primitive
+    renamed = Primitive("eval_jaxpr_under_a_new_name")
+    renamed.multiple_results = True
+    eqns = [e.replace(primitive=renamed)]
+    got = scalarise(closed.replace(jaxpr=closed.jaxpr.replace(eqns=eqns)), to_objects(x))[0]
+    for j in range(2):
+        np.testing.assert_allclose(np.asarray(got[j]), np.sin(np.asarray(x[:, j])) * 2.0, rtol=1e-15)
+
+
 def test_a_primitive_it_does_not_take_is_named():
     x = jnp.arange(6.0).reshape(2, 3)
     with pytest.raises(NotImplementedError, match="'sort'"):
