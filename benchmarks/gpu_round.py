@@ -5,8 +5,11 @@ within a time budget, keeping whatever finished if it is cut off.
 
 Steps, most important first (each a separate process, so that each program form compiles
 from a clean start and one step's failure cannot take the others with it):
-0. `fused-step`, `fused-full`, `fused-step-tangent`, `fused-step-block32`: the free-flight
-   step fused into one Triton kernel against XLA's (`benchmarks.fused_step`); the whole
+0. `fused-step`: the free-flight step fused into one Triton kernel against XLA's
+   (`benchmarks.fused_step`), the smallest kernel, so that its compile time and speed come
+   first; `fused-robust`: the 4,096-sample robust gradient with every lane's whole flight in
+   one Triton kernel, against XLA's lane form in the same process (`benchmarks.fused_robust`);
+   `fused-full`, `fused-step-tangent`, `fused-step-block32`: the whole
    flight's step (contact, sill sub-steps, running metrics); the free step with a tangent in
    each lane; and in programs of 32 flights (one warp each: four times the programs);
 1. `mc1e6`: 1,000,000 default extractions, the unrolled stages, blocks of 524,288;
@@ -45,6 +48,7 @@ ROBUST = ["-m", "benchmarks", "--sizes", "--no-accuracy", "--no-gradients", "--r
 def steps(probe):
     """(name, extra environment, arguments after `python`, cap in seconds)."""
     out = [("fused-step", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "8192"], 200),
+           ("fused-robust", {}, ["-m", "benchmarks.fused_robust", "--n", "4096"], 300),
            ("fused-full", {}, ["-m", "benchmarks.fused_step", "--full", "--n", "4096", "8192"], 240),
            ("fused-step-tangent", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "8192", "--tangent"], 200),
            ("fused-step-block32", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "--block", "32",
