@@ -37,7 +37,7 @@ from airlaunch_jax.sim.observe import observe
 from airlaunch_jax.sim.state import initial_state
 from airlaunch_jax.sim.trajectory import _grid, for_flight, gust_table
 
-from .fused_step import _timed
+from .fused_step import _timed, record
 from .scalarise import rebuild, scalar, scalarise
 from .suite import _set, _x0, robust_program
 
@@ -317,21 +317,16 @@ def main(argv=None):
                    num_warps=a.num_warps, xla_compile_s=round(xc, 2), xla_run_s=round(xr, 4),
                    xla_gradient=[float(v) for v in want])
         print(f"[fused_robust] XLA's lane form: {json.dumps(row)}; now the kernel", flush=True)
-        try:
+        def kernel():
             program, x0 = robust_gradient(n, a.dtype, a.block, a.num_warps)
             got, fc, fr = _timed(program, x0)
-        except Exception as e:           # keep XLA's row and say why the kernel did not run
-            row["error"] = f"fused kernel: {type(e).__name__}: {str(e)[:400]}"
-        else:
-            got = np.asarray(got)
-            rel = float(np.max(np.abs(got - np.asarray(want)) / np.maximum(np.abs(np.asarray(want)), 1e-12)))
-            row.update(compile_s=round(fc, 2), run_s=round(fr, 4), gradient=[float(v) for v in got],
-                       speedup=round(xr / fr, 2), max_relative_difference=rel)
-            row["note"] = (f"{n} samples: XLA lanes {row['xla_run_s']} s, fused {row['run_s']} s "
-                           f"({row['speedup']}x), gradients agree to {rel:.1e}")
-        print(json.dumps(row), flush=True)
-        with open(os.path.join(a.out, "rows.jsonl"), "a") as f:
-            f.write(json.dumps(row) + "\n")
+            got, ref = np.asarray(got), np.asarray(want)
+            rel = float(np.max(np.abs(got - ref) / np.maximum(np.abs(ref), 1e-12)))
+            return dict(compile_s=round(fc, 2), run_s=round(fr, 4), gradient=[float(v) for v in got],
+                        speedup=round(xr / fr, 2), max_relative_difference=rel,
+                        note=f"{n} samples: XLA lanes {row['xla_run_s']} s, fused {round(fr, 4)} s "
+                             f"({round(xr / fr, 2)}x), gradients agree to {rel:.1e}")
+        record(row, a.out, kernel)
     return 0
 
 

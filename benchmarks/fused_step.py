@@ -284,20 +284,28 @@ def main(argv=None):
         row = dict(what="fused-step", device=str(dev.device_kind), n=n, steps=a.steps, block=a.block,
                    num_warps=a.num_warps, tangent=a.tangent, full=a.full, xla_compile_s=round(xc, 2), xla_run_s=round(xr, 4),
                    xla_us_per_step=round(1e6 * xr / a.steps, 1))
-        try:
+        def kernel():
             got, fc, fr = _timed(lambda r: fused_flight(step, st, r, a.steps, dt, a.block, t0, a.num_warps),
                                  packed)
-        except Exception as e:           # keep XLA's row and say why the kernel did not run
-            row["error"] = f"fused kernel: {type(e).__name__}: {str(e)[:400]}"
-        else:
-            row.update(compile_s=round(fc, 2), run_s=round(fr, 4), fused_us_per_step=round(1e6 * fr / a.steps, 2),
-                       speedup=round(xr / fr, 1), max_relative_difference=relative_difference(ref, got, st))
-            row["note"] = (f"{n} flights: XLA {row['xla_run_s']} s ({row['xla_compile_s']} s compile), fused "
-                           f"{row['speedup']}x faster, states agree to {row['max_relative_difference']:.1e}")
-        print(json.dumps(row), flush=True)
-        with open(os.path.join(a.out, "rows.jsonl"), "a") as f:
-            f.write(json.dumps(row) + "\n")
+            rel = relative_difference(ref, got, st)
+            return dict(compile_s=round(fc, 2), run_s=round(fr, 4), fused_us_per_step=round(1e6 * fr / a.steps, 2),
+                        speedup=round(xr / fr, 1), max_relative_difference=rel,
+                        note=f"{n} flights: XLA {row['xla_run_s']} s ({row['xla_compile_s']} s compile), fused "
+                             f"{round(xr / fr, 1)}x faster, states agree to {rel:.1e}")
+        record(row, a.out, kernel)
     return 0
+
+
+def record(row, out, kernel):
+    """`row` (XLA's figures) with the kernel's (`kernel()`, a dict) or, where the kernel fails,
+    the reason, so that XLA's figures are kept; printed and appended to OUT/rows.jsonl."""
+    try:
+        row.update(kernel())
+    except Exception as e:
+        row["error"] = f"fused kernel: {type(e).__name__}: {str(e)[:400]}"
+    print(json.dumps(row), flush=True)
+    with open(os.path.join(out, "rows.jsonl"), "a") as f:
+        f.write(json.dumps(row) + "\n")
 
 
 if __name__ == "__main__":
