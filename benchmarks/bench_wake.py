@@ -55,14 +55,18 @@ def measure(reps, wake_path=None):
     return dict(first=first, median=med, ratio=med["fitted CFD"] / med["analytic"])
 
 
-def _one_core(reps, wake_path):
-    """`measure` in a child process held to the first core this process may use: the child
-    sets its affinity before it imports JAX, so every thread it starts inherits it."""
-    core = min(os.sched_getaffinity(0))
+SMALL_LOOPS = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000"
+
+
+def _child(reps, wake_path, one_core=False, xla_flags=None):
+    """`measure` in a child process: held to the first core this process may use (its affinity
+    set before it imports JAX, so every thread it starts inherits it), or with `xla_flags` in
+    its environment (XLA reads them once, when its CPU client starts)."""
     child_args = ["--reps", str(reps), "--json"] + (["--wake", wake_path] if wake_path else [])
-    code = (f"import os; os.sched_setaffinity(0, {{{core}}}); "
-            f"from benchmarks.bench_wake import main; main({child_args!r})")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+    pin = f"import os; os.sched_setaffinity(0, {{{min(os.sched_getaffinity(0))}}}); " if one_core else ""
+    env = dict(os.environ, XLA_FLAGS=xla_flags) if xla_flags else None
+    p = subprocess.run([sys.executable, "-c", pin + f"from benchmarks.bench_wake import main; main({child_args!r})"],
+                       capture_output=True, text=True, check=True, env=env,
                        cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     return json.loads(p.stdout.strip().splitlines()[-1])
 
@@ -73,20 +77,29 @@ def main(argv=None):
     p.add_argument("--wake", default=None, help="fitted wake .npz (default: the shipped CFD fit)")
     p.add_argument("--out", default=None, help="Markdown table to write")
     p.add_argument("--json", action="store_true", help="print this process's measurement as JSON only")
+    p.add_argument("--small-loops", action="store_true",
+                   help="also time the pair with XLA's small loops compiled whole (a child process with "
+                        f"XLA_FLAGS={SMALL_LOOPS}): benchmarks/RESULTS.md, 'Small loops compiled whole'")
     args = p.parse_args(argv)
     if args.json:
         print(json.dumps(measure(args.reps, args.wake)))
         return None
     cores = len(os.sched_getaffinity(0))
     results = {f"{cores} cores (this process)": measure(args.reps, args.wake),
-               "1 core (a child process held to it)": _one_core(args.reps, args.wake)}
+               "1 core (a child process held to it)": _child(args.reps, args.wake, one_core=True)}
+    if args.small_loops:
+        results[f"{cores} cores, small loops compiled whole (a child process)"] = _child(
+            args.reps, args.wake, xla_flags=SMALL_LOOPS)
     rows = "".join(f"| {where} | {name} | {r['first'][name]:.1f} | {1e3 * r['median'][name]:.0f} | "
                    f"{'**%.2fx**' % r['ratio'] if name != 'analytic' else ''} |\n"
                    for where, r in results.items() for name in r["median"])
     text = (f"{machine_line()}. One default simulation (12 s of flight at 10 ms), median of {args.reps} "
-            "alternating runs after the first call; `python -m benchmarks.bench_wake`.\n\n"
+            f"alternating runs after the first call; `python -m benchmarks.bench_wake --reps {args.reps}"
+            f"{' --small-loops' if args.small_loops else ''}`.\n\n"
             "| cores | wake | first call (s) | one flight (ms) | fitted / analytic |\n|---|---|---:|---:|---:|\n"
-            + rows + "\nLimit: 1.5x. Why the two lines differ: the module's docstring.\n")
+            + rows + "\nLimit: 1.5x. Why the cores differ: the module's docstring. "
+            + ("Small loops compiled whole: benchmarks/RESULTS.md, the section of that name.\n"
+               if args.small_loops else "\n"))
     emit(text, args.out)
     return {k: r["ratio"] for k, r in results.items()}
 
