@@ -11,7 +11,8 @@ from a clean start and one step's failure cannot take the others with it):
    one Triton kernel, against XLA's lane form in the same process (`benchmarks.fused_robust`);
    `fused-full`, `fused-step-tangent`, `fused-step-block32`: the whole
    flight's step (contact, sill sub-steps, running metrics); the free step with a tangent in
-   each lane; and in programs of 32 flights (one warp each: four times the programs);
+   each lane; and in programs of 32 flights (one warp each: four times the programs), then
+   the robust gradient so (`fused-robust-block32`);
 1. `mc1e6`: 1,000,000 default extractions, the unrolled stages, blocks of 524,288;
 2. `robust-groups`, `robust-lanes`, `robust-reverse`: the 4,096-sample robust gradient in
    its three forms (`benchmarks.suite.robust_program`: forward mode with two tangents beside
@@ -52,7 +53,9 @@ def steps(probe):
            ("fused-full", {}, ["-m", "benchmarks.fused_step", "--full", "--n", "4096", "8192"], 240),
            ("fused-step-tangent", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "8192", "--tangent"], 200),
            ("fused-step-block32", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "--block", "32",
-                                       "--num-warps", "1"], 150)]
+                                       "--num-warps", "1"], 150),
+           ("fused-robust-block32", {}, ["-m", "benchmarks.fused_robust", "--n", "4096", "--block", "32",
+                                         "--num-warps", "1"], 300)]
     out += [("mc1e6", {},
             ["-m", "benchmarks", "--sizes", "1000000", "--blocks", "524288", "--no-accuracy",
              "--no-gradients", "--skip", "single", "--reps", "1"], 150)]
