@@ -37,11 +37,8 @@ def pytest_unconfigure(config):
 # tests, which are among the quickest). The files go longest first, by the stored record of
 # where the suite's time goes (results/test_durations.md, `python -m benchmarks.durations`),
 # so that the last files to start are short and the two workers end together; a file not in
-# the record goes first, then the rest in the record's order. The notebooks' files go last of
-# all: their kernels compile many of the programs the tests compile, and late they find them
-# in the shared compilation cache above (run early, on 2026-12-24, notebook 03's small run
-# took 168 s against 73 s late). The order changes no result: each file's tests keep their
-# own order.
+# the record goes first, then the rest in the record's order. The order changes no result:
+# each file's tests keep their own order.
 _RECORD = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "results",
                        "test_durations.md")
 _ROW = re.compile(r"^\| `(tests/test_\w+\.py)` \| ([\d.]+) \|", re.MULTILINE)
@@ -54,9 +51,9 @@ def file_weights(text):
 
 def longest_first(paths, weights):
     """`paths` (test files, in collection order) sorted by their recorded seconds, longest
-    first; files without a record first of all, in their own order; notebooks' files last."""
+    first; files without a record first of all, in their own order."""
     first = max(weights.values(), default=0.0) + 1.0
-    return sorted(paths, key=lambda f: ("notebook" in f, -weights.get(f, first)))
+    return sorted(paths, key=lambda f: -weights.get(f, first))
 
 
 def pytest_collection_modifyitems(session, config, items):

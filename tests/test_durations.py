@@ -77,15 +77,11 @@ def test_the_suite_starts_its_longest_files_first(request):
     from conftest import file_weights, longest_first
     weights = file_weights("| `tests/test_b.py` | 4.5 | 2 |\n| `tests/test_a.py` | 9.0 | 1 |\n")
     assert weights == {"tests/test_b.py": 4.5, "tests/test_a.py": 9.0}
-    weights["tests/test_notebook_9.py"] = 99.0
-    assert longest_first(["tests/test_b.py", "tests/test_notebook_9.py", "tests/test_c.py", "tests/test_a.py"],
-                         weights) == ["tests/test_c.py", "tests/test_a.py", "tests/test_b.py",
-                                      "tests/test_notebook_9.py"]       # unrecorded first, notebooks last
+    assert longest_first(["tests/test_b.py", "tests/test_c.py", "tests/test_a.py"], weights) == \
+        ["tests/test_c.py", "tests/test_a.py", "tests/test_b.py"]       # unrecorded first
     with open(RECORD) as f:
         recorded = file_weights(f.read())
     files = list(dict.fromkeys(i.nodeid.split("::")[0] for i in request.session.items))
-    known = [f for f in files if f in recorded and "notebook" not in f]
+    known = [f for f in files if f in recorded]
     assert "tests/test_durations.py" in known       # the whole order where the whole suite runs
     assert [recorded[f] for f in known] == sorted((recorded[f] for f in known), reverse=True)
-    notebooks = [i for i, f in enumerate(files) if "notebook" in f]
-    assert all(i >= len(files) - len(notebooks) for i in notebooks)
