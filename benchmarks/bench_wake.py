@@ -55,18 +55,16 @@ def measure(reps, wake_path=None):
     return dict(first=first, median=med, ratio=med["fitted CFD"] / med["analytic"])
 
 
-SMALL_LOOPS = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000"
-
-
-def _child(reps, wake_path, one_core=False, xla_flags=None):
+def _child(reps, wake_path, one_core=False, loop_bytes=0):
     """`measure` in a child process: held to the first core this process may use (its affinity
-    set before it imports JAX, so every thread it starts inherits it), or with `xla_flags` in
-    its environment (XLA reads them once, when its CPU client starts)."""
+    set before it imports JAX, so every thread it starts inherits it), or with small loops
+    compiled as one function (`aj.cpu_loop_kernels(loop_bytes)`, before its first computation)."""
     child_args = ["--reps", str(reps), "--json"] + (["--wake", wake_path] if wake_path else [])
     pin = f"import os; os.sched_setaffinity(0, {{{min(os.sched_getaffinity(0))}}}); " if one_core else ""
-    env = dict(os.environ, XLA_FLAGS=xla_flags) if xla_flags else None
-    p = subprocess.run([sys.executable, "-c", pin + f"from benchmarks.bench_wake import main; main({child_args!r})"],
-                       capture_output=True, text=True, check=True, env=env,
+    loops = (f"from airlaunch_jax.sim.cpu_loops import cpu_loop_kernels; cpu_loop_kernels({int(loop_bytes)}); "
+             if loop_bytes else "")
+    p = subprocess.run([sys.executable, "-c", pin + loops + f"from benchmarks.bench_wake import main; main({child_args!r})"],
+                       capture_output=True, text=True, check=True,
                        cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     return json.loads(p.stdout.strip().splitlines()[-1])
 
@@ -77,9 +75,9 @@ def main(argv=None):
     p.add_argument("--wake", default=None, help="fitted wake .npz (default: the shipped CFD fit)")
     p.add_argument("--out", default=None, help="Markdown table to write")
     p.add_argument("--json", action="store_true", help="print this process's measurement as JSON only")
-    p.add_argument("--small-loops", action="store_true",
-                   help="also time the pair with XLA's small loops compiled whole (a child process with "
-                        f"XLA_FLAGS={SMALL_LOOPS}): benchmarks/RESULTS.md, 'Small loops compiled whole'")
+    p.add_argument("--cpu-loop-kernels", type=int, default=0, metavar="BYTES",
+                   help="also time the pair in a child process with small loops compiled as one function "
+                        "(`aj.cpu_loop_kernels(BYTES)`; 0, the default: not timed)")
     args = p.parse_args(argv)
     if args.json:
         print(json.dumps(measure(args.reps, args.wake)))
@@ -87,19 +85,18 @@ def main(argv=None):
     cores = len(os.sched_getaffinity(0))
     results = {f"{cores} cores (this process)": measure(args.reps, args.wake),
                "1 core (a child process held to it)": _child(args.reps, args.wake, one_core=True)}
-    if args.small_loops:
-        results[f"{cores} cores, small loops compiled whole (a child process)"] = _child(
-            args.reps, args.wake, xla_flags=SMALL_LOOPS)
+    if args.cpu_loop_kernels:
+        results[f"{cores} cores, loops of < {args.cpu_loop_kernels:,} B as one function (a child process)"] = _child(
+            args.reps, args.wake, loop_bytes=args.cpu_loop_kernels)
     rows = "".join(f"| {where} | {name} | {r['first'][name]:.1f} | {1e3 * r['median'][name]:.0f} | "
                    f"{'**%.2fx**' % r['ratio'] if name != 'analytic' else ''} |\n"
                    for where, r in results.items() for name in r["median"])
     text = (f"{machine_line()}. One default simulation (12 s of flight at 10 ms), median of {args.reps} "
             f"alternating runs after the first call; `python -m benchmarks.bench_wake --reps {args.reps}"
-            f"{' --small-loops' if args.small_loops else ''}`.\n\n"
+            f"{f' --cpu-loop-kernels {args.cpu_loop_kernels}' if args.cpu_loop_kernels else ''}`.\n\n"
             "| cores | wake | first call (s) | one flight (ms) | fitted / analytic |\n|---|---|---:|---:|---:|\n"
-            + rows + "\nLimit: 1.5x. Why the cores differ: the module's docstring. "
-            + ("Small loops compiled whole: benchmarks/RESULTS.md, the section of that name.\n"
-               if args.small_loops else "\n"))
+            + rows + "\nLimit: 1.5x. Why the cores differ: the module's docstring; loops as one function: "
+            "benchmarks/RESULTS.md, \"Small loops as one function\".\n")
     emit(text, args.out)
     return {k: r["ratio"] for k, r in results.items()}
 

@@ -22,7 +22,6 @@ arithmetic is checked op by op in tests/test_fused_robust.py, and its Triton low
 """
 import argparse
 import json
-import math
 import os
 
 import jax
@@ -37,16 +36,12 @@ from airlaunch_jax.sim.observe import observe
 from airlaunch_jax.sim.state import initial_state
 from airlaunch_jax.sim.trajectory import _grid, for_flight, gust_table
 
-from .fused_step import _timed, record
+from .fused_step import _timed, record, rows_of, unpack
 from .scalarise import rebuild, scalar, scalarise
 from .suite import _set, _x0, robust_program
 
 FIELDS = (("carrier", "pitch_deg"), ("chute", "drag_area_m2"))
 TARGET_DEG = 82.5
-
-
-def _pow2(k):
-    return 2 ** math.ceil(math.log2(max(k, 1)))
 
 
 def _floating(x):
@@ -148,19 +143,10 @@ def float_leaves(tree):
     return [a for a in jax.tree_util.tree_leaves(tree) if _floating(a)]
 
 
-def rows_of(leaves, dtype):
-    """Lane-batched leaves -> (rows, lanes), one row per component, padded to a power of two."""
-    n = leaves[0].shape[0]
-    r = jnp.concatenate([jnp.asarray(a).reshape(n, -1).astype(dtype) for a in leaves], axis=1).T
-    return jnp.concatenate([r, jnp.zeros((_pow2(r.shape[0]) - r.shape[0], n), dtype)], axis=0)
-
-
 def gust_rows(gusts, d_gusts, dtype):
     """(rows, lanes): row 6 i + c the gust component c at step boundary i, 6 i + 3 + c its
     tangent, padded to a power of two."""
-    g = jnp.concatenate([gusts, d_gusts], axis=-1)                     # (lanes, steps + 1, 6)
-    r = g.reshape(g.shape[0], -1).T.astype(dtype)
-    return jnp.concatenate([r, jnp.zeros((_pow2(r.shape[0]) - r.shape[0], r.shape[1]), dtype)], axis=0)
+    return rows_of([jnp.concatenate([gusts, d_gusts], axis=-1)], dtype)        # (lanes, steps + 1, 6)
 
 
 def scalarised_lane(fn, carry, d_carry, pv, dpv, dtype, branches="any", loops=True):
@@ -232,14 +218,8 @@ def fused_lanes(step_vals, n_c, n_p, c_rows, p_rows, g_rows, steps, dt, block=12
 
 def from_rows(rows, carry, d_carry):
     """The kernel's final rows as (carry, its floating leaves' tangents), batched first."""
-    leaves, tree = jax.tree_util.tree_flatten(jax.tree_util.tree_map(lambda a: a[0], carry))
-    out, r = [], 0
-    for a in leaves + float_leaves(jax.tree_util.tree_map(lambda a: a[0], d_carry)):
-        m = int(np.prod(a.shape))
-        x = rows[r:r + m].T.reshape((-1,) + a.shape)
-        out.append(x != 0 if a.dtype == bool else x.astype(a.dtype))
-        r += m
-    return jax.tree_util.tree_unflatten(tree, out[:len(leaves)]), out[len(leaves):]
+    first = lambda t: jax.tree_util.tree_map(lambda a: a[0], t)
+    return unpack(rows, (first(carry), float_leaves(first(d_carry))))
 
 
 def gradient_of(carry, d_float, n, k):

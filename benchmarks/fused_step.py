@@ -129,9 +129,14 @@ def _layout(state):
 def pack(states):
     """Batched states -> (rows, N): one row per state component, padded to a power of two."""
     leaves = jax.tree_util.tree_leaves(states)
+    return rows_of(leaves, jnp.result_type(*[x for x in leaves if jnp.issubdtype(x.dtype, jnp.floating)]))
+
+
+def rows_of(leaves, dtype):
+    """Batched leaves (batch first) -> (rows, N) of `dtype`: one row per component, in the
+    leaves' order and each leaf's C order, padded with zero rows to a power of two."""
     n = leaves[0].shape[0]
-    dtype = jnp.result_type(*[x for x in leaves if jnp.issubdtype(x.dtype, jnp.floating)])
-    rows = jnp.concatenate([x.reshape(n, -1).astype(dtype) for x in leaves], axis=1).T
+    rows = jnp.concatenate([jnp.asarray(x).reshape(n, -1).astype(dtype) for x in leaves], axis=1).T
     pad = 2 ** math.ceil(math.log2(rows.shape[0])) - rows.shape[0]
     return jnp.concatenate([rows, jnp.zeros((pad, n), rows.dtype)], axis=0)
 
@@ -153,7 +158,7 @@ def _kinds(template, dtype):
     float rows as 0/1 and as exact small integers), floating leaves take `dtype`."""
     out = []
     for x in jax.tree_util.tree_leaves(template):
-        d = np.asarray(x).dtype
+        d = jnp.asarray(x).dtype           # a traced template too: only its dtype is read
         out.append(np.dtype(bool) if d == bool else np.dtype(np.int32) if np.issubdtype(d, np.integer)
                    else np.dtype(dtype))
     return out
