@@ -5,7 +5,10 @@ within a time budget, keeping whatever finished if it is cut off.
 
 Steps, most important first (each a separate process, so that each program form compiles
 from a clean start and one step's failure cannot take the others with it):
-0. the fused kernels not yet timed (`benchmarks.fused_step`): `fused-step-tangent`, the free
+0. the free step cut into 16, 8 and 4 kernels, and its tangent into 32 (`fused-split-K`,
+   `fused-split-tangent-32`, `benchmarks.fused_split`): whether Triton compiles a step cut into
+   pieces of 1,200-4,800 operations in less time than the whole, and what the launches and the
+   values crossing the cuts cost a step. Then the fused kernels not yet timed (`benchmarks.fused_step`): `fused-step-tangent`, the free
    step with a tangent in each lane (a lane of the robust gradient off the floor);
    `fused-full`, the whole flight's step (contact, sill sub-steps, running metrics);
    `fused-step-block32`, the free step in programs of 32 flights (one warp each). Their
@@ -52,8 +55,13 @@ ROBUST = ["-m", "benchmarks", "--sizes", "--no-accuracy", "--no-gradients", "--r
 
 def steps(probe):
     """(name, extra environment, arguments after `python`, cap in seconds)."""
+    # the free step cut into k kernels (`benchmarks.fused_split`), each k its own process: how
+    # Triton's compile and the step's time go with the kernels' size; 8,192 flights
+    split = ["-m", "benchmarks.fused_split", "--n", "8192", "--chunks"]
+    out = [(f"fused-split-{k}", {}, split + [str(k)], 500) for k in (16, 8, 4)]
+    out.append(("fused-split-tangent-32", {}, split + ["32", "--tangent"], 500))
     # 8,192 flights only (the robust gradient's lane count): each size is its own compile
-    out = [("fused-step-tangent", {}, ["-m", "benchmarks.fused_step", "--n", "8192", "--tangent"], 240),
+    out += [("fused-step-tangent", {}, ["-m", "benchmarks.fused_step", "--n", "8192", "--tangent"], 240),
            ("fused-full", {}, ["-m", "benchmarks.fused_step", "--full", "--n", "8192"], 240),
            ("fused-step-block32", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "--block", "32",
                                        "--num-warps", "1"], 150)]
@@ -135,7 +143,8 @@ def table(done):
 # core while the GPU idles. Their processes reserve GPU memory as they need it (JAX reserves
 # 75 % of the card per process by default, which fails a second process) and hold a shared
 # file lock for their timed runs only (`fused_step.held`), so that no two timings overlap.
-TOGETHER = ("fused-step-tangent", "fused-full", "fused-step-block32")
+TOGETHER = ("fused-split-16", "fused-split-8", "fused-split-4", "fused-split-tangent-32",
+            "fused-step-tangent", "fused-full", "fused-step-block32")
 SHARED_GPU_ENV = {"XLA_PYTHON_CLIENT_PREALLOCATE": "false"}
 
 
