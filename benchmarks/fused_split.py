@@ -26,7 +26,6 @@ one row each in DIR/rows.jsonl (k = 1 is the whole step as one kernel a step). O
 tests/test_fused_split.py runs the pieces in Pallas' interpret mode against XLA's step.
 """
 import argparse
-import json
 import math
 import os
 
