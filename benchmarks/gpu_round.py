@@ -22,6 +22,8 @@ from a clean start and one step's failure cannot take the others with it):
    one primal, one tangent per lane of (sample, direction), reverse mode through checkpointed
    segments), each row with the gradient, so that the forms can be compared;
 3. `probe`: the outside baseline script at 10,000 and 100,000 samples, in the same call;
+   `nested`: the nested Monte Carlo's 1,000 epistemic draws x 1,000 flights
+   (`benchmarks.nested_round --steps time`), with its compile and again compiled;
 4. `robust-step`, `robust-none`, `robust-none-cmdbuf`: the forward form with the other ways a
    step skips contact (one branch a step, no branch: `--contact-branches`), and with no
    branch under XLA's command buffers; `mc131k-sum`: a block of 131,072 with the summed
@@ -75,6 +77,9 @@ def steps(probe):
         out.append(("probe", {}, ["-m", "benchmarks", "--sizes", "--no-accuracy", "--no-gradients",
                                   "--skip", "single", "flops", "--probe", probe,
                                   "--probe-sizes", "10000", "100000"], 90))
+    # the nested Monte Carlo's 1,000 epistemic draws x 1,000 flights (its first step), beside
+    # the plain 1e6 of the same call
+    out.append(("nested", {}, ["-m", "benchmarks.nested_round", "--steps", "time", "--budget-s", "180"], 200))
     for branches in ("step", "none"):
         out.append((f"robust-{branches}", {}, ROBUST + ["--contact-branches", branches], 110))
     out.append(("robust-none-cmdbuf", {"XLA_FLAGS": COMMAND_BUFFERS}, ROBUST + ["--contact-branches", "none"], 110))
@@ -228,7 +233,8 @@ def main(argv=None):
                     f.write(json.dumps(dict(r, step=name, env=env)) + "\n")
             with open(os.path.join(a.out, "log.txt"), "a") as f:
                 f.write(f"=== {name} ({status}, {wall:.1f} s)\n{log}\n")
-            for extra in glob.glob(os.path.join(sub, "hlo_*.md")) + glob.glob(os.path.join(sub, "kernels_*.json")):
+            for extra in (glob.glob(os.path.join(sub, "hlo_*.md")) + glob.glob(os.path.join(sub, "kernels_*.json"))
+                          + glob.glob(os.path.join(sub, "nested_round.*")) + glob.glob(os.path.join(sub, "*.png"))):
                 shutil.copy(extra, os.path.join(a.out, os.path.basename(extra)))
             done.append((name, status, wall, rows))
             with open(os.path.join(a.out, "table.md"), "w") as f:

@@ -31,7 +31,8 @@ FULL = {"block": 524288, "small_block": 131072, "plain": 10_000, "draws": 200, "
 SMALL = {"block": 16, "small_block": 16, "plain": 32, "draws": 4, "nested": 16, "known": (3, 32)}
 
 
-def main(argv=None):
+def parser():
+    """The command line of `python -m benchmarks.nested_round`."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--budget-s", type=float, default=540.0)
@@ -41,7 +42,11 @@ def main(argv=None):
     ap.add_argument("--small", action="store_true", help="a smoke run on the CPU: every size cut down")
     ap.add_argument("--steps", nargs="+", default=["time", "designs", "fixed", "known"],
                     choices=["time", "designs", "fixed", "known"], help="the steps to run (default: all)")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
     Z = SMALL if args.small else FULL
     if args.small:
         args.draws, args.n = 4, 16
@@ -99,6 +104,12 @@ def main(argv=None):
         rows = [("draws x flights", f"{b.n_draws} x {b.n_per_draw}"), ("median", f"{b.median:.3f}"),
                 ("5 % point (95 % confidence)", f"{b.at_least:.3f}"), ("95 % point", f"{b.q95:.3f}"),
                 ("mean (pooled)", f"{b.mean:.3f}"), ("inner noise (std)", f"{b.sampling_std:.3f}")]
+        row = {"what": f"nested {args.draws} x {args.n}", "n": first.n, "block": Z["block"],
+               "compile_plus_first_s": round(t_first, 2), "run_s": round(t_second, 4),
+               "extractions_per_s": round(first.n / t_second, 1),
+               "sample_steps_per_s": float(f"{first.n * round(s.sim.duration_s / s.sim.dt_s) / t_second:.3g}")}
+        with open(os.path.join(args.out, "rows.jsonl"), "a") as f:      # a row of the GPU round's table
+            f.write(json.dumps(row) + "\n")
         plot_pbox(b.p, b.lo, b.hi, os.path.join(args.out, "mc_pbox_1000.png"), at_least=b.at_least, table_rows=rows,
                   title=f"Default: success probability over {b.n_draws} epistemic draws ({report['device']})")
         plot_value_of_knowing(knowing, os.path.join(args.out, "mc_value_of_knowing_1000.png"))

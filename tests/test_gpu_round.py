@@ -4,11 +4,11 @@ import re
 
 import pytest
 
-from benchmarks import fused_robust, fused_split, fused_step, gpu_profile, gpu_round, suite
+from benchmarks import fused_robust, fused_split, fused_step, gpu_profile, gpu_round, nested_round, suite
 
 PARSERS = {"benchmarks": suite.parser, "benchmarks.gpu_profile": gpu_profile.parser,
            "benchmarks.fused_step": fused_step.parser, "benchmarks.fused_robust": fused_robust.parser,
-           "benchmarks.fused_split": fused_split.parser}
+           "benchmarks.fused_split": fused_split.parser, "benchmarks.nested_round": nested_round.parser}
 
 
 def _all_steps():
