@@ -18,7 +18,7 @@ air, no tangent yet), its loops kept loops and each branch taken once a block
 For each batch size N: XLA's program (`jax.vmap` of the step in a `fori_loop`) and the fused
 kernel, each compiled, then run three times (the median kept), and the largest difference
 between their final states relative to each component's scale; one row each in DIR/rows.jsonl
-(`benchmarks.gpu_round` runs it as its first steps). On a machine without a GPU the
+(`benchmarks.gpu_round` runs it among its last steps). On a machine without a GPU the
 command says so and stops. On the CPU, `eager_flight` runs the kernel's arithmetic op by op
 (Pallas' interpret mode compiles the kernel with XLA's CPU compiler, which runs out of memory
 on it), and tests/test_fused_step.py checks it against XLA's step and that the kernel lowers

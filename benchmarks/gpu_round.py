@@ -5,17 +5,6 @@ within a time budget, keeping whatever finished if it is cut off.
 
 Steps, most important first (each a separate process, so that each program form compiles
 from a clean start and one step's failure cannot take the others with it):
-0. the free step cut into 16, 8 and 4 kernels, and its tangent into 32 (`fused-split-K`,
-   `fused-split-tangent-32`, `benchmarks.fused_split`): whether Triton compiles a step cut into
-   pieces of 1,200-4,800 operations in less time than the whole, and what the launches and the
-   values crossing the cuts cost a step. Then the fused kernels not yet timed (`benchmarks.fused_step`): `fused-step-tangent`, the free
-   step with a tangent in each lane (a lane of the robust gradient off the floor);
-   `fused-full`, the whole flight's step (contact, sill sub-steps, running metrics);
-   `fused-step-block32`, the free step in programs of 32 flights (one warp each). Their
-   compile times say how Triton's compile grows with the step's size: the free step's body of
-   5,102 operations compiled in 42 s, the robust lane's 79,745 in more than 530 s (one H200,
-   2026-12-24, benchmarks/RESULTS.md "The fused kernels on a GPU"). The three run side by
-   side (`TOGETHER`): each compiles on its own CPU core, and their timed runs take turns;
 1. `mc1e6`: 1,000,000 default extractions, the unrolled stages, blocks of 524,288;
 2. `robust-groups`, `robust-lanes`, `robust-reverse`: the 4,096-sample robust gradient in
    its three forms (`benchmarks.suite.robust_program`: forward mode with two tangents beside
@@ -24,17 +13,24 @@ from a clean start and one step's failure cannot take the others with it):
 3. `probe`: the outside baseline script at 10,000 and 100,000 samples, in the same call;
    `nested`: the nested Monte Carlo's 1,000 epistemic draws x 1,000 flights
    (`benchmarks.nested_round --steps time`), with its compile and again compiled;
-4. `robust-step`, `robust-none`, `robust-none-cmdbuf`: the forward form with the other ways a
+4. `profile`: time per step at blocks of 32,768 and 131,072, the HLO kernel table of the
+   larger, and a kernel trace of the smaller;
+5. `robust-step`, `robust-none`, `robust-none-cmdbuf`: the forward form with the other ways a
    step skips contact (one branch a step, no branch: `--contact-branches`), and with no
    branch under XLA's command buffers; `mc131k-sum`: a block of 131,072 with the summed
-   vector form (`--vector-form sum`), against the stacked one of step 5;
-5. the forms of the fastest robust gradient (`forms`), picked out with `--only`;
-6. `profile`: time per step at blocks of 32,768 and 131,072, the HLO kernel table of the
-   larger, and a kernel trace of the smaller;
-7. the fused kernels already timed, last: `fused-step` (2.6-3.7x XLA's step, one H200) and
-   the robust gradient with every lane's whole flight in one kernel (`fused-robust`,
-   `fused-robust-block32`, `benchmarks.fused_robust`), whose compile outlasts a call (more than
-   530 s): their caps let them run only in a round of their own (`--only`, `--budget-s`).
+   vector form (`--vector-form sum`);
+6. the variants of the fastest robust gradient (`forms`);
+7. the fused kernels (`benchmarks.fused_split`, `benchmarks.fused_step`,
+   `benchmarks.fused_robust`), all timed on 2026-12-24/25 (benchmarks/RESULTS.md, "The fused
+   kernels on a GPU" and "The step cut into kernels"), last. First, side by side (`TOGETHER`:
+   each compiles on its own CPU core, their timed runs take turns): the free step cut into 16,
+   8 and 4 kernels and its tangent into 32 (`fused-split-K`, `fused-split-tangent-32`; they
+   compiled in 32-115 s), the free step with a tangent in each lane (`fused-step-tangent`) and
+   the whole flight's step (`fused-full`), neither of which compiled in 240 s, and the free step
+   in programs of 32 flights (`fused-step-block32`). Then `fused-step` (2.6-3.7x XLA's step)
+   and the robust gradient with every lane's whole flight in one kernel (`fused-robust`,
+   `fused-robust-block32`), whose compile outlasts a call (more than 530 s): their caps let
+   them run only in a round of their own (`--only`, `--budget-s`).
 
 Each step's rows are appended to DIR/rows.jsonl as they are measured and DIR/table.md is
 rewritten after every step, so a round cut short by its call's limit still reports the steps
@@ -57,17 +53,7 @@ ROBUST = ["-m", "benchmarks", "--sizes", "--no-accuracy", "--no-gradients", "--r
 
 def steps(probe):
     """(name, extra environment, arguments after `python`, cap in seconds)."""
-    # the free step cut into k kernels (`benchmarks.fused_split`), each k its own process: how
-    # Triton's compile and the step's time go with the kernels' size; 8,192 flights
-    split = ["-m", "benchmarks.fused_split", "--n", "8192", "--chunks"]
-    out = [(f"fused-split-{k}", {}, split + [str(k)], 500) for k in (16, 8, 4)]
-    out.append(("fused-split-tangent-32", {}, split + ["32", "--tangent"], 500))
-    # 8,192 flights only (the robust gradient's lane count): each size is its own compile
-    out += [("fused-step-tangent", {}, ["-m", "benchmarks.fused_step", "--n", "8192", "--tangent"], 240),
-           ("fused-full", {}, ["-m", "benchmarks.fused_step", "--full", "--n", "8192"], 240),
-           ("fused-step-block32", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "--block", "32",
-                                       "--num-warps", "1"], 150)]
-    out += [("mc1e6", {},
+    out = [("mc1e6", {},
             ["-m", "benchmarks", "--sizes", "1000000", "--blocks", "524288", "--no-accuracy",
              "--no-gradients", "--skip", "single", "--reps", "1"], 150)]
     out.append(("robust-groups", {}, ROBUST + ["--contact-branches", "groups"], 110))
@@ -80,15 +66,26 @@ def steps(probe):
     # the nested Monte Carlo's 1,000 epistemic draws x 1,000 flights (its first step), beside
     # the plain 1e6 of the same call
     out.append(("nested", {}, ["-m", "benchmarks.nested_round", "--steps", "time", "--budget-s", "180"], 200))
+    # its two blocks and their tables: cut after the first at 150 s on one H100 (2026-12-25)
+    out.append(("profile", {},
+                ["-m", "benchmarks.gpu_profile", "--blocks", "32768", "131072",
+                 "--hlo", "131072", "--trace", "32768", "--label", "round"], 240))
     for branches in ("step", "none"):
         out.append((f"robust-{branches}", {}, ROBUST + ["--contact-branches", branches], 110))
     out.append(("robust-none-cmdbuf", {"XLA_FLAGS": COMMAND_BUFFERS}, ROBUST + ["--contact-branches", "none"], 110))
     out.append(("mc131k-sum", {}, ["-m", "benchmarks.gpu_profile", "--blocks", "131072", "--vector-form", "sum",
                                    "--label", "sum"], 80))
     out += forms()
-    out.append(("profile", {},
-                ["-m", "benchmarks.gpu_profile", "--blocks", "32768", "131072",
-                 "--hlo", "131072", "--trace", "32768", "--label", "round"], 150))
+    # the free step cut into k kernels (`benchmarks.fused_split`), each k its own process: how
+    # Triton's compile and the step's time go with the kernels' size; 8,192 flights
+    split = ["-m", "benchmarks.fused_split", "--n", "8192", "--chunks"]
+    out += [(f"fused-split-{k}", {}, split + [str(k)], 500) for k in (16, 8, 4)]
+    out.append(("fused-split-tangent-32", {}, split + ["32", "--tangent"], 500))
+    # 8,192 flights only (the robust gradient's lane count): each size is its own compile
+    out += [("fused-step-tangent", {}, ["-m", "benchmarks.fused_step", "--n", "8192", "--tangent"], 500),
+            ("fused-full", {}, ["-m", "benchmarks.fused_step", "--full", "--n", "8192"], 500),
+            ("fused-step-block32", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "--block", "32",
+                                        "--num-warps", "1"], 150)]
     out += [("fused-step", {}, ["-m", "benchmarks.fused_step", "--n", "4096", "8192"], 200),
             ("fused-robust", {}, ["-m", "benchmarks.fused_robust", "--n", "4096"], 540),
             ("fused-robust-block32", {}, ["-m", "benchmarks.fused_robust", "--n", "4096", "--block", "32",

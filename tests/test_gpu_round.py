@@ -43,11 +43,19 @@ def test_the_documented_round_names_only_steps_that_exist():
         assert wanted and set(wanted) <= names, sorted(set(wanted) - names)
 
 
-def test_the_untimed_fused_steps_run_side_by_side_and_the_rest_alone():
+def test_the_round_starts_with_what_the_speed_work_needs_and_the_fused_kernels_come_last():
+    names = [st[0] for st in _all_steps()]
+    assert names[:7] == ["mc1e6", "robust-groups", "robust-lanes", "robust-reverse", "probe", "nested", "profile"]
+    fused = [n for n in names if n.startswith("fused-")]
+    assert fused and names[-len(fused):] == fused
+    assert [n for n in _all_steps() if n[0] == "probe"] and not [st for st in gpu_round.steps(None) if st[0] == "probe"]
+
+
+def test_the_fused_steps_run_side_by_side_and_the_rest_alone():
     selected = [st for st in _all_steps()
                 if st[0] in ("fused-step-tangent", "fused-full", "mc1e6", "fused-step-block32", "probe")]
     names = lambda sel: [[st[0] for st in b] for b in gpu_round.batches(sel)]
-    assert names(selected) == [["fused-step-tangent", "fused-full", "fused-step-block32"], ["mc1e6"], ["probe"]]
+    assert names(selected) == [["mc1e6"], ["probe"], ["fused-step-tangent", "fused-full", "fused-step-block32"]]
     by_name = {st[0]: st for st in selected}
     apart = [by_name[k] for k in ("fused-step-tangent", "mc1e6", "fused-full", "fused-step-block32")]
     assert names(apart) == [["fused-step-tangent"], ["mc1e6"], ["fused-full", "fused-step-block32"]]
