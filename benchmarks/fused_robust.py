@@ -20,7 +20,6 @@ three runs) and their largest relative difference. On the CPU the kernel cannot 
 arithmetic is checked op by op in tests/test_fused_robust.py, and its Triton lowering);
 `--cpu` runs the command there anyway and records why the kernel did not.
 """
-import argparse
 import json
 import os
 import time
@@ -37,7 +36,7 @@ from airlaunch_jax.sim.observe import observe
 from airlaunch_jax.sim.state import initial_state
 from airlaunch_jax.sim.trajectory import _grid, for_flight, gust_table
 
-from .fused_step import _timed, record, rows_of, unpack
+from .fused_step import _timed, gpu_or_none, kernel_parser, record, rows_of, unpack
 from .scalarise import rebuild, scalar, scalarise
 from .suite import _set, _x0, robust_program
 
@@ -274,23 +273,15 @@ def robust_gradient(n, dtype, block=128, num_warps=4, branches="any"):
 
 def parser():
     """The command line of `python -m benchmarks.fused_robust`."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--n", type=int, nargs="+", default=[4096])
-    ap.add_argument("--block", type=int, default=128)
-    ap.add_argument("--num-warps", type=int, default=4)
-    ap.add_argument("--timing-lock", default=None,
-                    help="a file whose lock the timed runs hold (processes sharing one GPU, compiling in parallel)")
+    ap = kernel_parser(__doc__, [4096])
     ap.add_argument("--dtype", choices=["float32", "float64"], default="float32")
-    ap.add_argument("--cpu", action="store_true", help="run without a GPU too (the kernel's row says why it failed)")
     return ap
 
 
 def main(argv=None):
     a = parser().parse_args(argv)
-    dev = jax.devices()[0]
-    if dev.platform != "gpu" and not a.cpu:
-        print(f"[fused_robust] no GPU here ({dev.platform}): the kernel runs on a GPU only")
+    dev = gpu_or_none("fused_robust", a, "tests/test_fused_robust.py checks its arithmetic on the CPU")
+    if dev is None:
         return 1
     os.makedirs(a.out, exist_ok=True)
     for n in a.n:

@@ -25,7 +25,6 @@ largest piece, the rows that cross the cuts and the largest difference from XLA'
 one row each in DIR/rows.jsonl (k = 1 is the whole step as one kernel a step). On the CPU,
 tests/test_fused_split.py runs the pieces in Pallas' interpret mode against XLA's step.
 """
-import argparse
 import math
 import os
 
@@ -253,51 +252,44 @@ def crossing_rows(chunks):
 
 
 def parser():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--n", type=int, default=8192)
+    """The command line of `python -m benchmarks.fused_split`."""
+    ap = fs.kernel_parser(__doc__, [8192])
     ap.add_argument("--steps", type=int, default=1200)
-    ap.add_argument("--block", type=int, default=128)
-    ap.add_argument("--num-warps", type=int, default=4)
     ap.add_argument("--chunks", type=int, nargs="+", default=[8, 4, 2])
     ap.add_argument("--tangent", action="store_true", help="carry a forward-mode tangent in each lane")
-    ap.add_argument("--timing-lock", default=None,
-                    help="a file whose lock the timed runs hold (processes sharing one GPU, compiling in parallel)")
-    ap.add_argument("--cpu", action="store_true", help="run without a GPU too (the kernels' rows say why they failed)")
     return ap
 
 
 def main(argv=None):
     a = parser().parse_args(argv)
-    dev = jax.devices()[0]
-    if dev.platform != "gpu" and not a.cpu:
-        print(f"[fused_split] no GPU here ({dev.platform}): the kernels run on a GPU only; "
-              "tests/test_fused_split.py checks them on the CPU in interpret mode")
+    dev = fs.gpu_or_none("fused_split", a, "tests/test_fused_split.py checks the pieces on the CPU in interpret mode")
+    if dev is None:
         return 1
     os.makedirs(a.out, exist_ok=True)
     step, st, dt = fs.free_flight()
     if a.tangent:
         step, st = fs.with_tangent(step), (st, st)
-    states = jax.tree_util.tree_map(jnp.asarray, fs.batch_of_states(st, a.n))
-    ref, xc, xr = fs._timed(lambda s: fs.pack(fs.xla_flight(step, s, a.steps, dt)), states, lock=a.timing_lock)
-    packed = fs.pack(states)
-    print(f"[fused_split] XLA: {xr:.4f} s ({xc:.1f} s compile)", flush=True)
-    for k in a.chunks:
-        chunks, consts, _ = step_chunks(step, st, packed.dtype, a.block, k)
-        row = dict(what="fused-split", device=str(dev.device_kind), n=a.n, steps=a.steps, block=a.block,
-                   tangent=a.tangent, chunks=k, ops=sum(c.weight for c in chunks),
-                   largest_chunk_ops=max(c.weight for c in chunks), crossing_rows=crossing_rows(chunks),
-                   xla_compile_s=round(xc, 2), xla_run_s=round(xr, 4))
+    for n in a.n:
+        states = jax.tree_util.tree_map(jnp.asarray, fs.batch_of_states(st, n))
+        ref, xc, xr = fs._timed(lambda s: fs.pack(fs.xla_flight(step, s, a.steps, dt)), states, lock=a.timing_lock)
+        packed = fs.pack(states)
+        print(f"[fused_split] XLA: {xr:.4f} s ({xc:.1f} s compile)", flush=True)
+        for k in a.chunks:
+            chunks, consts, _ = step_chunks(step, st, packed.dtype, a.block, k)
+            row = dict(what="fused-split", device=str(dev.device_kind), n=n, steps=a.steps, block=a.block,
+                       tangent=a.tangent, chunks=k, ops=sum(c.weight for c in chunks),
+                       largest_chunk_ops=max(c.weight for c in chunks), crossing_rows=crossing_rows(chunks),
+                       xla_compile_s=round(xc, 2), xla_run_s=round(xr, 4))
 
-        def kernel():
-            got, fc, fr = fs._timed(lambda r: split_flight(chunks, consts, r, a.steps, dt, a.block, fs.T0_S,
-                                                           a.num_warps), packed, lock=a.timing_lock)
-            rel = fs.relative_difference(ref, got, st)
-            return dict(compile_s=round(fc, 2), run_s=round(fr, 4), us_per_step=round(1e6 * fr / a.steps, 2),
-                        speedup=round(xr / fr, 2), max_relative_difference=rel,
-                        note=f"{k} kernels a step (largest {row['largest_chunk_ops']} ops): compile {fc:.1f} s, "
-                             f"{round(xr / fr, 2)}x XLA's step, states agree to {rel:.1e}")
-        fs.record(row, a.out, kernel)
+            def kernel():
+                got, fc, fr = fs._timed(lambda r: split_flight(chunks, consts, r, a.steps, dt, a.block, fs.T0_S,
+                                                               a.num_warps), packed, lock=a.timing_lock)
+                rel = fs.relative_difference(ref, got, st)
+                return dict(compile_s=round(fc, 2), run_s=round(fr, 4), us_per_step=round(1e6 * fr / a.steps, 2),
+                            speedup=round(xr / fr, 2), max_relative_difference=rel,
+                            note=f"{k} kernels a step (largest {row['largest_chunk_ops']} ops): compile {fc:.1f} s, "
+                                 f"{round(xr / fr, 2)}x XLA's step, states agree to {rel:.1e}")
+            fs.record(row, a.out, kernel)
     return 0
 
 

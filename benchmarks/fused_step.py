@@ -266,21 +266,37 @@ def _timed(fn, *args, reps=3, lock=None):
     return out, comp, float(np.median(runs))
 
 
-def parser():
-    """The command line of `python -m benchmarks.fused_step`."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def kernel_parser(doc, n_default):
+    """The command line the fused-kernel commands share: the output folder, the batch sizes,
+    the block, the warps, the timing lock, and a dry run on the CPU."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--out", required=True)
-    ap.add_argument("--n", type=int, nargs="+", default=[4096, 8192])
-    ap.add_argument("--steps", type=int, default=1200)
+    ap.add_argument("--n", type=int, nargs="+", default=n_default)
     ap.add_argument("--block", type=int, default=128)
     ap.add_argument("--num-warps", type=int, default=4)
     ap.add_argument("--timing-lock", default=None,
                     help="a file whose lock the timed runs hold (processes sharing one GPU, compiling in parallel)")
+    ap.add_argument("--cpu", action="store_true",
+                    help="run without a GPU too (a dry run of the command: the kernel's row records why it failed)")
+    return ap
+
+
+def gpu_or_none(name, a, checked_by):
+    """The GPU to run on, or None (saying so) where there is none and `--cpu` is not given."""
+    dev = jax.devices()[0]
+    if dev.platform != "gpu" and not a.cpu:
+        print(f"[{name}] no GPU here ({dev.platform}): the kernel runs on a GPU only; {checked_by}")
+        return None
+    return dev
+
+
+def parser():
+    """The command line of `python -m benchmarks.fused_step`."""
+    ap = kernel_parser(__doc__, [4096, 8192])
+    ap.add_argument("--steps", type=int, default=1200)
     ap.add_argument("--tangent", action="store_true", help="carry a forward-mode tangent in each lane")
     ap.add_argument("--full", action="store_true",
                     help="the whole flight's step from t = 0 (contact, sill sub-steps, running metrics)")
-    ap.add_argument("--cpu", action="store_true",
-                    help="run without a GPU too (a dry run of the command: the kernel's row records why it failed)")
     return ap
 
 
@@ -289,10 +305,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.full and a.tangent:
         ap.error("--full with --tangent: the running metrics' flags have no tangent here (not built yet)")
-    dev = jax.devices()[0]
-    if dev.platform != "gpu" and not a.cpu:
-        print(f"[fused_step] no GPU here ({dev.platform}): the kernel runs on a GPU only; "
-              "tests/test_fused_step.py checks its arithmetic on the CPU, op by op")
+    dev = gpu_or_none("fused_step", a, "tests/test_fused_step.py checks its arithmetic on the CPU, op by op")
+    if dev is None:
         return 1
     os.makedirs(a.out, exist_ok=True)
     step, st, dt = full_flight() if a.full else free_flight()
