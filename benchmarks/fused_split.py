@@ -38,7 +38,11 @@ from . import fused_step as fs
 
 def weight(jaxpr):
     """Operations of a jaxpr: its equations, each with the operations of any body it holds."""
-    return sum(1 + sum(weight(b) for b in _bodies(e)) for e in jaxpr.eqns)
+    return sum(map(_eqn_weight, jaxpr.eqns))
+
+
+def _eqn_weight(eqn):
+    return 1 + sum(weight(b) for b in _bodies(eqn))
 
 
 def _bodies(eqn):
@@ -61,7 +65,7 @@ def cut_points(jaxpr, k, window=0.25):
     where the fewest values defined by earlier equations are still used after it."""
     eqns = jaxpr.eqns
     n = len(eqns)
-    w = np.array([1 + sum(weight(b) for b in _bodies(e)) for e in eqns], dtype=float)
+    w = np.array([_eqn_weight(e) for e in eqns], dtype=float)
     cum = np.concatenate([[0.0], np.cumsum(w)])            # cum[p]: the weight before cut p
     defined, last = {}, {}
     for i, e in enumerate(eqns):
@@ -100,7 +104,7 @@ class Chunk:
 
     @property
     def weight(self):
-        return sum(1 + sum(weight(b) for b in _bodies(e)) for e in self.eqns)
+        return sum(map(_eqn_weight, self.eqns))
 
 
 def split(closed, group_sizes, k):
@@ -122,7 +126,7 @@ def split(closed, group_sizes, k):
         where[v] = (g, r)
     bounds = [0] + cut_points(jaxpr, k) + [len(jaxpr.eqns)]
     pieces = [jaxpr.eqns[a:b] for a, b in zip(bounds[:-1], bounds[1:])]
-    used_after = [set() for _ in pieces]                  # vars used by pieces after j (or outputs)
+    used_after = [None] * len(pieces)                     # vars used by pieces after j (or outputs)
     later = {v for v in jaxpr.outvars if _is_var(v)}
     for j in range(len(pieces) - 1, -1, -1):
         used_after[j] = set(later)
@@ -218,15 +222,14 @@ def run_chunks(chunks, consts, inputs, dtype, block, num_warps=4, interpret=Fals
 
 
 def step_chunks(step, template, dtype, block, k, branches="any", loops=False):
-    """(chunks, consts, n_comp): `step` of the packed state (`fused_step.pack`) scalarised and
+    """(chunks, consts): `step` of the packed state (`fused_step.pack`) scalarised and
     cut in k pieces; the inputs are a row of the clock and the state's rows. `loops`: keep the
     step's loops loops (each then one equation, not cut), else written out."""
     _, _, n_comp = fs._layout(template)
     step_rows = fs.scalarised_step(step, template, dtype, branches, loops=loops)
     row = jnp.zeros((block,), dtype)
     closed = jax.make_jaxpr(lambda t_row, *vals: step_rows(jnp.max(t_row), vals))(row, *[row] * n_comp)
-    chunks, consts = split(closed, (1, n_comp), k)
-    return chunks, consts, n_comp
+    return split(closed, (1, n_comp), k)
 
 
 def split_flight(chunks, consts, rows, n_steps, dt, block=128, t0=fs.T0_S, num_warps=4, interpret=False,
@@ -275,7 +278,7 @@ def main(argv=None):
         packed = fs.pack(states)
         print(f"[fused_split] XLA: {xr:.4f} s ({xc:.1f} s compile)", flush=True)
         for k in a.chunks:
-            chunks, consts, _ = step_chunks(step, st, packed.dtype, a.block, k)
+            chunks, consts = step_chunks(step, st, packed.dtype, a.block, k)
             row = dict(what="fused-split", device=str(dev.device_kind), n=n, steps=a.steps, block=a.block,
                        tangent=a.tangent, chunks=k, ops=sum(c.weight for c in chunks),
                        largest_chunk_ops=max(c.weight for c in chunks), crossing_rows=crossing_rows(chunks),

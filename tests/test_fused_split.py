@@ -69,7 +69,7 @@ def test_an_array_constant_is_refused():
 @pytest.fixture(scope="module")
 def free_step_cut():
     step, st, dt = fs.free_flight()
-    chunks, consts, n_comp = sp.step_chunks(step, st, jnp.float64, BLOCK, 8)
+    chunks, consts = sp.step_chunks(step, st, jnp.float64, BLOCK, 8)
     return step, st, dt, chunks, consts
 
 
@@ -90,7 +90,7 @@ def test_the_free_step_cut_in_eight_is_balanced_and_equals_xla_s_step_in_float64
 
 def test_the_cut_step_lowers_for_triton_one_kernel_a_piece_and_the_command_stops_without_a_gpu(capsys):
     step, st, dt = fs.free_flight()
-    chunks, consts, _ = sp.step_chunks(step, st, jnp.float64, 128, 4)
+    chunks, consts = sp.step_chunks(step, st, jnp.float64, 128, 4)
     rows = fs.pack(jax.tree_util.tree_map(jnp.asarray, fs.batch_of_states(st, 256)))
     text = jax.jit(lambda r: sp.split_flight(chunks, consts, r, 3, dt, 128)).trace(rows).lower(
         lowering_platforms=("cuda",)).as_text()
